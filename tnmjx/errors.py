@@ -1,0 +1,29 @@
+"""Exceptions raised by tnmjx.
+
+Every error about bad input names the offending field and, where there is
+one, the allowed range, so that a user who mistyped a design or a config can
+fix it from the message alone.
+"""
+
+from __future__ import annotations
+
+
+class TnmjxError(Exception):
+    """Base class of every error raised on purpose by tnmjx."""
+
+
+class DesignError(TnmjxError, ValueError):
+    """A design, a scenario or a config value is malformed or out of range.
+
+    Attributes:
+        field: name of the offending field (e.g. ``"L_net"`` or ``"dx[2]"``).
+        allowed: human-readable allowed range or set, or ``None``.
+    """
+
+    def __init__(self, field: str, message: str, allowed: str | None = None):
+        self.field = field
+        self.allowed = allowed
+        text = f"{field}: {message}"
+        if allowed is not None:
+            text += f" (allowed: {allowed})"
+        super().__init__(text)
