@@ -93,19 +93,19 @@ class OsqpMPC:
         N = config.horizon
         P, q, A_c, l, u, _ = qp_matrices(A, B, np.zeros(6), np.zeros((N + 1, 6)), u_max, config)
         self._l, self._u = l, u
+        weights = np.concatenate([np.diag(config.Q)] * N + [np.diag(config.Q_N)])
+        self._qx = -2.0 * weights  # the weights are diagonal: q_x = -2 W x_ref
+        self._q = q
         self._solver = osqp.OSQP()
         self._solver.setup(P, q, A_c, l, u, **{**REFERENCE_SETTINGS, **(settings or {})})
 
     def solve(self, x0, x_ref) -> np.ndarray:
         """Optimal inputs (N, 3) for measured state x0 (6,) and reference (N + 1, 6)."""
-        config = self.config
-        N = config.horizon
-        weights = [config.Q] * N + [config.Q_N]
-        q_x = np.concatenate([-2.0 * W @ xr for W, xr in zip(weights, x_ref, strict=True)])
-        l, u = self._l.copy(), self._u.copy()
-        l[:6] = -x0
-        u[:6] = -x0
-        self._solver.update(q=np.concatenate([q_x, np.zeros(N * 3)]), l=l, u=u)
+        N = self.config.horizon
+        self._q[: (N + 1) * 6] = self._qx * np.ravel(x_ref)
+        self._l[:6] = -x0
+        self._u[:6] = -x0
+        self._solver.update(q=self._q, l=self._l, u=self._u)
         res = self._solver.solve(raise_error=False)
         return np.asarray(res.x[(N + 1) * 6 :]).reshape(N, 3)
 

@@ -23,15 +23,19 @@ Iteration (all QPs of the batch at once, each with its own active set):
 3. direction: Newton on the free set (``H_FF d_F = -q_F``, solved by an
    unrolled Cholesky factorisation, exact and vectorised over the batch),
    diagonally scaled gradient ``d_A = -q_A / H_AA`` on the active set;
-4. projected Armijo search along ``clip(u + alpha d)``, with all trial steps
-   ``alpha = 1, 1/2, ..., 2^-(n_steps-1)`` evaluated at once (no serial
-   backtracking); the largest step meeting the Armijo condition is taken.
+4. projected Armijo search along ``clip(u + alpha d)``: the full step
+   ``alpha = 1`` first; only when some QP of the batch rejects it, all trial
+   steps ``alpha = 1, 1/2, ..., 2^-(n_steps-1)`` are evaluated at once (no
+   serial backtracking) and the largest step meeting the Armijo condition
+   is taken.
 
 **Stopping rule.**  A QP stops when its natural residual ``r`` is at most
 ``tol_eff * scale``, with ``scale = max_i (hi_i - lo_i) / 2`` (for the MPC
 the per-axis force bound) and ``tol_eff = max(tol, 64 eps_machine)`` so
 that float32 runs do not chase an unreachable tolerance; every QP stops at
-``max_iter`` iterations at the latest.  The loop runs while any QP of the
+``max_iter`` iterations at the latest, and a QP whose step no longer
+changes ``u`` (round-off floor, e.g. float32 with large gradients) stops
+unconverged.  The loop runs while any QP of the
 batch is still going; finished QPs are frozen.  ``r = 0`` exactly means the
 KKT conditions hold: stationarity on the free set and the right multiplier
 sign on the active set.  Iterates are always feasible: they are clipped to
@@ -222,25 +226,44 @@ def solve_box_qp(H, g, lo, hi, u0=None, config: BoxQPConfig | None = None) -> Bo
         active = ((u <= lo + eps) & (q > 0)) | ((u >= hi - eps) & (q < 0))
         free = ~active
         d = jnp.where(free, masked_spd_solve(H, free, -q), -q / diag)
-        # All S trial steps at once, as S m columns of one matrix product.
-        trial = jnp.clip(jnp.tile(u, S) + alphas * jnp.tile(d, S), lo_s, hi_s)
-        q_trial = H @ trial + g_s
-        f_trial = objective(trial, q_trial, g_s).reshape(trial.shape[:-2] + (S, m))
-        decrease = jnp.sum(jnp.tile(q, S) * (trial - jnp.tile(u, S)), axis=-2).reshape(f_trial.shape)
         f0 = objective(u, q, g)
-        ok = f_trial <= f0[..., None, :] + config.armijo * decrease
-        # The largest admissible step; failing that (round-off level only) the best trial point.
-        pick = jnp.where(jnp.any(ok, axis=-2), jnp.argmax(ok, axis=-2), jnp.argmin(f_trial, axis=-2))
-        # Never accept an increase: this guards the round-off regime at the optimum.
-        accept = running & (jnp.min(f_trial, axis=-2) <= f0)
-        trial = trial.reshape(trial.shape[:-1] + (S, m))
-        q_trial = q_trial.reshape(trial.shape)
-        u_new = jnp.take_along_axis(trial, pick[..., None, None, :], axis=-2)[..., 0, :]
-        q_new = jnp.take_along_axis(q_trial, pick[..., None, None, :], axis=-2)[..., 0, :]
-        u = jnp.where(accept[..., None, :], u_new, u)
-        q = jnp.where(accept[..., None, :], q_new, q)
-        # A QP whose step was refused has stalled at round-off: stop it (its true residual is reported).
-        r = jnp.where(accept, residual(u, q), jnp.where(running, 0.0, r))
+
+        def full_step(_):
+            # The Newton step alone: accepted by nearly every QP of a warm-started tick.
+            trial = jnp.clip(u + d, lo, hi)
+            q_trial = H @ trial + g
+            f_trial = objective(trial, q_trial, g)
+            ok = f_trial <= f0 + config.armijo * jnp.sum(q * (trial - u), axis=-2)
+            return trial, q_trial, f_trial, ok
+
+        def line_search(_):
+            # All S trial steps at once, as S m columns of one matrix product.
+            trial = jnp.clip(jnp.tile(u, S) + alphas * jnp.tile(d, S), lo_s, hi_s)
+            q_trial = H @ trial + g_s
+            f_trial = objective(trial, q_trial, g_s).reshape(trial.shape[:-2] + (S, m))
+            decrease = jnp.sum(jnp.tile(q, S) * (trial - jnp.tile(u, S)), axis=-2).reshape(f_trial.shape)
+            ok = f_trial <= f0[..., None, :] + config.armijo * decrease
+            # The largest admissible step; failing that (round-off level only) the best trial point.
+            pick = jnp.where(jnp.any(ok, axis=-2), jnp.argmax(ok, axis=-2), jnp.argmin(f_trial, axis=-2))
+            trial = trial.reshape(trial.shape[:-1] + (S, m))
+            q_trial = q_trial.reshape(trial.shape)
+            u_new = jnp.take_along_axis(trial, pick[..., None, None, :], axis=-2)[..., 0, :]
+            q_new = jnp.take_along_axis(q_trial, pick[..., None, None, :], axis=-2)[..., 0, :]
+            f_new = jnp.take_along_axis(f_trial, pick[..., None, :], axis=-2)[..., 0, :]
+            # Never accept an increase: this guards the round-off regime at the optimum.
+            return u_new, q_new, f_new, f_new <= f0
+
+        first = full_step(None)
+        u_new, q_new, _, accept = jax.lax.cond(
+            jnp.all(first[3] | ~running), lambda _: first, line_search, None
+        )
+        accept = accept & running
+        # A QP whose step was refused or left u unchanged has stalled at round-off (float32 with
+        # large gradients): stop it; its true residual is reported at the end.
+        progress = accept & jnp.any(u_new != u, axis=-2)
+        u = jnp.where(progress[..., None, :], u_new, u)
+        q = jnp.where(progress[..., None, :], q_new, q)
+        r = jnp.where(progress, residual(u, q), jnp.where(running, 0.0, r))
         return u, q, r, it + running.astype(it.dtype)
 
     def cond(carry):
