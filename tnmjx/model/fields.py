@@ -76,6 +76,11 @@ class ShapeIndex:
         thrust_actuator: (4, 3) actuator ids (MU, axis).
         thread_actuator: (T,) actuator ids in the thread order.
         thread_tendon: (T,) tendon ids in the thread order.
+        thread_bodies: (T, 2) body ids at the two ends of every thread.
+        knot_dof, mu_dof: (N_k^2, 3) and (4, 3) dof addresses.
+        force_sensor: (T,) sensordata addresses of the thread-force sensors.
+        closing_length_sensor, closing_rate_sensor: (12,) sensordata
+            addresses of the closing segments' length and length rate.
     """
 
     shape: NetShape
@@ -93,6 +98,12 @@ class ShapeIndex:
     thrust_actuator: np.ndarray
     thread_actuator: np.ndarray
     thread_tendon: np.ndarray
+    thread_bodies: np.ndarray
+    knot_dof: np.ndarray
+    mu_dof: np.ndarray
+    force_sensor: np.ndarray
+    closing_length_sensor: np.ndarray
+    closing_rate_sensor: np.ndarray
 
     @classmethod
     def of(cls, model: mujoco.MjModel, shape: NetShape, config: ModelConfig) -> ShapeIndex:
@@ -104,10 +115,15 @@ class ShapeIndex:
                 raise KeyError(f"model has no {kind.name} named {name!r}")
             return i
 
-        B, G, J, A, T = (mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_GEOM, mujoco.mjtObj.mjOBJ_JOINT,
-                         mujoco.mjtObj.mjOBJ_ACTUATOR, mujoco.mjtObj.mjOBJ_TENDON)
+        B, G, J, A, T, S = (mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_GEOM, mujoco.mjtObj.mjOBJ_JOINT,
+                            mujoco.mjtObj.mjOBJ_ACTUATOR, mujoco.mjtObj.mjOBJ_TENDON, mujoco.mjtObj.mjOBJ_SENSOR)
+
+        def sensor(name):
+            return int(model.sensor_adr[oid(S, name)])
+
         knots = [(a, b) for a in range(n_k) for b in range(n_k)]
         threads = thread_sites(shape, config)
+        closing = [name for name, _, _ in threads if name.startswith("closing")]
         return cls(
             shape=shape,
             knot_body=np.array([oid(B, names.knot(a, b)) for a, b in knots]),
@@ -127,6 +143,16 @@ class ShapeIndex:
             thrust_actuator=np.array([[oid(A, names.thrust(i, ax)) for ax in names.AXES] for i in range(1, 5)]),
             thread_actuator=np.array([oid(A, name) for name, _, _ in threads]),
             thread_tendon=np.array([oid(T, name) for name, _, _ in threads]),
+            thread_bodies=np.array([[model.site_bodyid[oid(mujoco.mjtObj.mjOBJ_SITE, s)] for s in (s1, s2)]
+                                    for _, s1, s2 in threads]),
+            knot_dof=np.array(
+                [[model.jnt_dofadr[oid(J, names.knot_joint(a, b, ax))] for ax in names.AXES] for a, b in knots]
+            ),
+            mu_dof=np.array([[model.jnt_dofadr[oid(J, names.mu_joint(i, ax))] for ax in names.AXES]
+                             for i in range(1, 5)]),
+            force_sensor=np.array([sensor(names.force_sensor(name)) for name, _, _ in threads]),
+            closing_length_sensor=np.array([sensor(names.length_sensor(name)) for name in closing]),
+            closing_rate_sensor=np.array([sensor(names.rate_sensor(name)) for name in closing]),
         )
 
 

@@ -194,6 +194,16 @@ def mjcf_from_params(p: DesignParams, config: ModelConfig) -> str:
             act, "general", name=name, tendon=name, gaintype=gaintype, gainprm=_f(gain), biastype="affine",
             biasprm=_f(bias), forcelimited="true", forcerange=force_range, ctrllimited="false",
         )
+    # Sensors, read per physics step by the engines: every thread's actuator force (the negative
+    # of its tension), then the closing segments' lengths and length rates (locking, winch stall).
+    sensor = ET.SubElement(root, "sensor")
+    for name, _, _ in threads:
+        ET.SubElement(sensor, "actuatorfrc", name=names.force_sensor(name), actuator=name)
+    closing = [name for t, (name, _, _) in enumerate(threads) if p.thread_class[t] == CLOSING]
+    for name in closing:
+        ET.SubElement(sensor, "tendonpos", name=names.length_sensor(name), tendon=name)
+    for name in closing:
+        ET.SubElement(sensor, "tendonvel", name=names.rate_sensor(name), tendon=name)
     ET.indent(root)
     return ET.tostring(root, encoding="unicode")
 

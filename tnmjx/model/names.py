@@ -75,5 +75,20 @@ def tether_thread(j: int) -> str:
     return f"tether{j}"
 
 
+def force_sensor(thread: str) -> str:
+    """Sensor of a thread actuator's force (negative of the tension)."""
+    return f"{thread}_force"
+
+
+def length_sensor(thread: str) -> str:
+    """Sensor of a thread tendon's length."""
+    return f"{thread}_length"
+
+
+def rate_sensor(thread: str) -> str:
+    """Sensor of a thread tendon's length rate."""
+    return f"{thread}_rate"
+
+
 #: Thread classes, in the order used for per-class arrays (peak tensions, limits).
 THREAD_CLASSES = ("net", "corner", "closing", "tether")

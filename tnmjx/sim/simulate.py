@@ -1,0 +1,84 @@
+"""One simulation API over two engines: ``simulate(shape, designs, scenario, config)``."""
+
+from __future__ import annotations
+
+import dataclasses
+from functools import partial
+
+from tnmjx.design import Design, NetShape, Scenario, reference_scenario
+from tnmjx.errors import DesignError
+from tnmjx.model.config import ModelConfig
+from tnmjx.model.fields import ShapeModel, build_shape
+from tnmjx.sim.config import REFERENCE, Fidelity, MissionConfig
+from tnmjx.sim.mission import Outcomes, run_mission
+
+ENGINES = ("mujoco", "mjx")
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class SimConfig:
+    """Everything that decides a simulated outcome besides the design and scenario.
+
+    Attributes:
+        engine: ``"mujoco"`` (the C engine, the default on CPU) or ``"mjx"``.
+        mission: the :class:`MissionConfig`.
+        fidelity: the :class:`Fidelity`.
+        model: the :class:`~tnmjx.model.config.ModelConfig`.
+        nthread: C-engine worker threads (None: all cores).
+        frame_rate: record a trajectory at this rate, Hz (None: none).
+    """
+
+    engine: str = "mujoco"
+    mission: MissionConfig = dataclasses.field(default_factory=MissionConfig)
+    fidelity: Fidelity = REFERENCE
+    model: ModelConfig = dataclasses.field(default_factory=ModelConfig)
+    nthread: int | None = None
+    frame_rate: float | None = None
+
+    def __post_init__(self):
+        if self.engine not in ENGINES:
+            raise DesignError("engine", f"unknown engine {self.engine!r}", " or ".join(map(repr, ENGINES)))
+
+
+def simulate(
+    shape: NetShape | ShapeModel,
+    designs: list[Design],
+    scenario: Scenario | None = None,
+    config: SimConfig | None = None,
+    *,
+    progress: bool = False,
+) -> Outcomes:
+    """Simulate the capture mission for a batch of designs of one net shape.
+
+    Args:
+        shape: the net shape, or an already built :class:`ShapeModel`.
+        designs: B designs, all of that shape.
+        scenario: the debris scenario (default: the reference scenario).
+        config: a :class:`SimConfig` (default: C engine, reference fidelity).
+        progress: show a progress bar over control ticks.
+
+    Returns:
+        :class:`~tnmjx.sim.mission.Outcomes` in the order of ``designs``.
+    """
+    config = SimConfig() if config is None else config
+    scenario = reference_scenario() if scenario is None else scenario
+    sm = shape if isinstance(shape, ShapeModel) else build_shape(shape, config.model)
+    designs = list(designs)
+    if not designs:
+        raise DesignError("designs", "empty batch", "at least one design")
+    for i, d in enumerate(designs):
+        if not isinstance(d, Design):
+            raise DesignError(f"designs[{i}]", f"not a Design: {type(d).__name__}")
+        if d.shape != sm.shape:
+            raise DesignError(f"designs[{i}]", f"shape {d.shape.name} in a batch of shape {sm.shape.name}",
+                              sm.shape.name)
+    if config.engine == "mujoco":
+        from tnmjx.sim.engine_c import CEngine
+
+        factory = partial(CEngine, nthread=config.nthread)
+    else:
+        from tnmjx.sim.engine_mjx import MJXEngine
+
+        factory = MJXEngine
+    return run_mission(factory, sm, designs, scenario, config.mission, config.fidelity,
+                       frame_rate=config.frame_rate, progress=progress)
