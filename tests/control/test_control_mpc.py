@@ -121,6 +121,14 @@ def test_osqp_backend_matches():
     np.testing.assert_allclose(s_jax.plan, s_osqp.plan, atol=1e-3 * F_max.min())
     with pytest.raises(TnmjxError, match="osqp"):
         step_jit(x, t, init(mass, F_max, path, MPCConfig(backend="osqp")))
+    # The set-up-once solver of the benchmark loop gives the same plans, tick after tick.
+    state = init(mass, F_max, path)
+    xr = np.asarray(horizon_reference(state.path, t, state.config))
+    A, Bm = zoh_double_integrator(mass[0], DT)
+    solver = osqp_ref.OsqpMPC(A, Bm, F_max[0] / np.sqrt(3), state.config)
+    for i in range(4):
+        u = solver.solve(x[0, i], xr[0, i])
+        np.testing.assert_allclose(u, _plan_per_mu(s_osqp.plan)[0, i], atol=1e-6)
 
 
 def _closed_loop(mass, F_max, path, x0, n_ticks):

@@ -22,6 +22,12 @@ four MUs and three axes.  The box QPs are solved by
 :func:`tnmjx.control.qp.solve_box_qp` (projected Newton), warm-started from
 the previous tick's plan shifted by one step.
 
+The reference states are x_k,r = the reference path at t + k dt, k = 0..N;
+for horizon steps past t_f the cubic is continued (**[choice]**,
+``MPCConfig.beyond_t_f``), and the applied force is zero for t >= t_f.  A
+saturated force equals the bound F_max / sqrt(3) exactly (the solver clips
+to it), and no returned input exceeds it.
+
 Interface: ``state = init(mass, F_max, path, config)``, then every tick
 ``force, state = step(measured_state, t, state)``.  Both are pure; the
 library does not jit, callers do (``jax.jit(step)``; the config travels in
