@@ -58,10 +58,11 @@ def test_warm_start_at_solution_takes_no_iteration():
 
 def test_iteration_cap_keeps_feasibility():
     H, g, lo, hi = _problems(2, cond=1e3)
-    res = solve_box_qp(H, g, lo, hi, config=BoxQPConfig(max_iter=1))
+    solve = jax.jit(solve_box_qp, static_argnames="config")
+    res = solve(H, g, lo, hi, config=BoxQPConfig(max_iter=1))
     assert int(res.iterations.max()) <= 1
     assert np.all((np.asarray(res.u) >= lo) & (np.asarray(res.u) <= hi))
-    full = solve_box_qp(H, g, lo, hi)
+    full = solve(H, g, lo, hi)
     assert np.all(np.asarray(box_qp_objective(H, g, full.u)) <= np.asarray(box_qp_objective(H, g, res.u)) + 1e-12)
     np.testing.assert_allclose(natural_residual(H, g, lo, hi, full.u), full.residual, atol=1e-14)
 
