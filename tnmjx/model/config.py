@@ -59,9 +59,15 @@ class ModelConfig:
     Contact (knots and MUs against the debris only; no self-contact):
         friction: Coulomb friction, 0.3 **[choice]**.
         condim: contact dimensionality, 3 (sliding friction).
-        solref, solimp: MuJoCo soft-contact parameters **[choice]**: the
-            defaults (time constant 0.02 s, critical damping) let a 23 g
-            knot arriving at 3 m/s penetrate about a centimetre.
+        solref, solimp: MuJoCo soft-contact parameters **[choice]**.  A knot
+            weighs about 20 g while the threads pressing it onto the debris
+            carry hundreds of newtons, and MuJoCo's contact softness is
+            mass-normalised: with MuJoCo's defaults (time constant 0.02 s,
+            impedance 0.9-0.95) the draped baseline net sank 12.7 cm into the
+            debris.  A 2 ms time constant (MuJoCo raises it to twice the
+            time step where that is larger) with impedance 0.95-0.99 keeps
+            the deepest knot penetration of the baseline capture at about
+            1.2 cm (the tests require <= 2 cm).
 
     Thread force realisation:
         thread_force_cap: magnitude cap of the tension-only actuator force,
@@ -89,8 +95,8 @@ class ModelConfig:
     closing_radius: float = 1.0e-3
     friction: float = 0.3
     condim: int = 3
-    solref: tuple[float, float] = (0.02, 1.0)
-    solimp: tuple[float, float, float, float, float] = (0.9, 0.95, 0.001, 0.5, 2.0)
+    solref: tuple[float, float] = (0.002, 1.0)
+    solimp: tuple[float, float, float, float, float] = (0.95, 0.99, 0.001, 0.5, 2.0)
     thread_force_cap: float = 1.0e9
     timestep: float = 4.0e-4
     integrator: str = "Euler"

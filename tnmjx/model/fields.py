@@ -81,6 +81,7 @@ class ShapeIndex:
         force_sensor: (T,) sensordata addresses of the thread-force sensors.
         closing_length_sensor, closing_rate_sensor: (12,) sensordata
             addresses of the closing segments' length and length rate.
+        contact_sensor: sensordata address of the debris contact count.
     """
 
     shape: NetShape
@@ -104,6 +105,7 @@ class ShapeIndex:
     force_sensor: np.ndarray
     closing_length_sensor: np.ndarray
     closing_rate_sensor: np.ndarray
+    contact_sensor: int
 
     @classmethod
     def of(cls, model: mujoco.MjModel, shape: NetShape, config: ModelConfig) -> ShapeIndex:
@@ -153,6 +155,7 @@ class ShapeIndex:
             force_sensor=np.array([sensor(names.force_sensor(name)) for name, _, _ in threads]),
             closing_length_sensor=np.array([sensor(names.length_sensor(name)) for name in closing]),
             closing_rate_sensor=np.array([sensor(names.rate_sensor(name)) for name in closing]),
+            contact_sensor=sensor(names.CONTACT_SENSOR),
         )
 
 

@@ -204,6 +204,7 @@ def mjcf_from_params(p: DesignParams, config: ModelConfig) -> str:
         ET.SubElement(sensor, "tendonpos", name=names.length_sensor(name), tendon=name)
     for name in closing:
         ET.SubElement(sensor, "tendonvel", name=names.rate_sensor(name), tendon=name)
+    ET.SubElement(sensor, "contact", name=names.CONTACT_SENSOR, geom1=names.DEBRIS_GEOM, num="1", data="found")
     ET.indent(root)
     return ET.tostring(root, encoding="unicode")
 

@@ -16,6 +16,8 @@ CHASER = "chaser"
 CHASER_GEOM = "chaser_geom"
 CHASER_SITE = "chaser_site"
 FLOOR_LIGHT = "sun"
+#: Sensor counting the contacts of the debris (found), per physics step.
+CONTACT_SENSOR = "debris_contacts"
 
 
 def knot(a: int, b: int) -> str:

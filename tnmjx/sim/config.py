@@ -39,6 +39,9 @@ class MissionConfig:
             at most lock_fraction * L_init (0.25) **[choice]**.
         V_D, S_D, L_c: the study's debris volume (m^3), surface (m^2) and
             minimum CoM-to-surface distance (m) in the CQI.
+        tension_safety_factor: a thread fails when its tension exceeds
+            sigma_ult pi r^2 / tension_safety_factor; 1 **[choice: the fibre's
+            ultimate strength, no safety factor]**.
         cqi_success: success needs I_CQI <= this (2.5) and all 12 locked.
         failed_cqi: I_CQI reported for a tension (or numerical) failure (50).
     """
@@ -52,6 +55,7 @@ class MissionConfig:
     V_D: float = 125.3
     S_D: float = 159.9
     L_c: float = 1.95
+    tension_safety_factor: float = 1.0
     cqi_success: float = 2.5
     failed_cqi: float = 50.0
 
@@ -59,7 +63,7 @@ class MissionConfig:
         if not isinstance(self.timeline, Timeline):
             raise DesignError("timeline", f"expected a Timeline, got {type(self.timeline).__name__}")
         _positive(self, ("T_stall", "T_stroke", "reel_fraction", "reel_floor", "lock_fraction", "V_D", "S_D", "L_c",
-                         "cqi_success", "failed_cqi"))
+                         "tension_safety_factor", "cqi_success", "failed_cqi"))
         for name in ("reel_fraction", "reel_floor", "lock_fraction"):
             if getattr(self, name) >= 1:
                 raise DesignError(name, f"value {getattr(self, name)!r} must be below 1", "(0, 1)")

@@ -66,11 +66,11 @@ class CEngine:
         end = states[:, -1]
         self.state[active] = end
         qpos, qvel = end[:, 1 : 1 + self.nq], end[:, 1 + self.nq : 1 + self.nq + self.nv]
-        ncon = np.zeros(len(active), int)
+        contact_steps = sens[:, :, idx.contact_sensor] > 0
+        first = np.where(contact_steps.any(axis=1), contact_steps.argmax(axis=1) + 1, -1)
         for j, b in enumerate(active):
             mujoco.mj_setState(self.models[b], self._probe, end[j], _FULL)
             mujoco.mj_forward(self.models[b], self._probe)
-            ncon[j] = self._probe.ncon
             self.warmstart[b] = self._probe.qacc_warmstart
         return ChunkResult(
             qpos=qpos.copy(),
@@ -79,7 +79,7 @@ class CEngine:
             min_closing=sens[:, :, idx.closing_length_sensor].min(axis=1),
             closing_len=sens[:, -1, idx.closing_length_sensor],
             closing_rate=sens[:, -1, idx.closing_rate_sensor],
-            ncon=ncon,
+            contact_step=first,
             finite=finite,
         )
 

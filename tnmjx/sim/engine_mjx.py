@@ -42,19 +42,21 @@ def _make_chunk(in_axes, index):
     len_adr = jnp.asarray(index.closing_length_sensor)
     rate_adr = jnp.asarray(index.closing_rate_sensor)
 
+    contact_adr = int(index.contact_sensor)
+
     def one(m, d, ctrl):
         def body(carry, u):
-            d, min_f, min_l, ok = carry
+            d, min_f, min_l, ok, first, j = carry
             d = mjx.step(m, d.replace(ctrl=u))
             s = d.sensordata
             ok = ok & jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel))
-            return (d, jnp.minimum(min_f, s[force_adr]), jnp.minimum(min_l, s[len_adr]), ok), None
+            first = jnp.where((first < 0) & (s[contact_adr] > 0), j + 1, first)
+            return (d, jnp.minimum(min_f, s[force_adr]), jnp.minimum(min_l, s[len_adr]), ok, first, j + 1), None
 
         init = (d, jnp.full(force_adr.shape, jnp.inf, d.qpos.dtype), jnp.full(len_adr.shape, jnp.inf, d.qpos.dtype),
-                jnp.array(True))
-        (d, min_f, min_l, ok), _ = jax.lax.scan(body, init, ctrl)
-        ncon = jnp.sum(d._impl.contact.dist < 0)
-        return d, min_f, min_l, d.sensordata[len_adr], d.sensordata[rate_adr], ncon, ok
+                jnp.array(True), jnp.array(-1), jnp.array(0))
+        (d, min_f, min_l, ok, first, _), _ = jax.lax.scan(body, init, ctrl)
+        return d, min_f, min_l, d.sensordata[len_adr], d.sensordata[rate_adr], first, ok
 
     return jax.jit(jax.vmap(one, in_axes=(in_axes, 0, 0)))
 
@@ -82,7 +84,7 @@ class MJXEngine:
     def chunk(self, active: np.ndarray, ctrl: np.ndarray) -> ChunkResult:
         full = np.zeros((self.B,) + ctrl.shape[1:], dtype=np.float32)
         full[active] = ctrl
-        d, min_f, min_l, cl, cr, ncon, ok = self._chunk(self.mx, self.data, jnp.asarray(full))
+        d, min_f, min_l, cl, cr, first, ok = self._chunk(self.mx, self.data, jnp.asarray(full))
         self.data = d
         a = np.asarray(active)
         return ChunkResult(
@@ -92,7 +94,7 @@ class MJXEngine:
             min_closing=np.asarray(min_l, dtype=float)[a],
             closing_len=np.asarray(cl, dtype=float)[a],
             closing_rate=np.asarray(cr, dtype=float)[a],
-            ncon=np.asarray(ncon)[a],
+            contact_step=np.asarray(first)[a],
             finite=np.asarray(ok)[a],
         )
 

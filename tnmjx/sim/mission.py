@@ -64,11 +64,15 @@ class Outcomes:
             and tether threads over the mission.
         V_n, S_n, q_n: (B,) hull volume (m^3), area (m^2), CoM distance (m).
         inside: (B,) bool, debris CoM inside the knots' hull (diagnostic).
-        first_contact: (B,) s, first knot-debris contact (nan if none).
+        first_contact: (B,) s, first contact of the debris with a knot or MU
+            (to the physics step; nan if none).
         locked: (B, 12) bool, which closing segments locked.
         closing_tension: (B, 12) N, closing-segment tensions at the end.
         wall_time: wall seconds for the whole batch.
         timestep: physics step used, s.
+        dt_bound: (B,) s, each design's explicit stability bound
+            (:func:`stable_timestep`) with the fidelity's stiffness; a step
+            above it makes tension failures numerical artefacts.
         trajectory: optional :class:`Trajectory`.
     """
 
@@ -89,6 +93,7 @@ class Outcomes:
     closing_tension: np.ndarray
     wall_time: float
     timestep: float
+    dt_bound: np.ndarray
     trajectory: Trajectory | None = None
 
     def __len__(self) -> int:
@@ -130,7 +135,8 @@ class ChunkResult:
         min_force: (A, T) most negative thread actuator force over the steps (= -peak tension), N.
         min_closing: (A, 12) shortest closing length over the steps, m.
         closing_len, closing_rate: (A, 12) at the end, m and m/s.
-        ncon: (A,) int, contacts at the end.
+        contact_step: (A,) int, first step (1-based) of the period with a
+            debris contact, -1 if none.
         finite: (A,) bool, every step finite and in sequence.
     """
 
@@ -140,7 +146,7 @@ class ChunkResult:
     min_closing: np.ndarray
     closing_len: np.ndarray
     closing_rate: np.ndarray
-    ncon: np.ndarray
+    contact_step: np.ndarray
     finite: np.ndarray
 
 
@@ -317,7 +323,7 @@ def run_mission(
     s, sq = fidelity.stiffness_scale, math.sqrt(fidelity.stiffness_scale)
     ea = np.stack([p.thread_ea[closing] for p in params]) * s
     cdamp = np.stack([p.thread_c[closing] for p in params]) * sq
-    tmax = np.stack([p.thread_tmax for p in params])
+    tmax = np.stack([p.thread_tmax for p in params]) / mission.tension_safety_factor
     closing_act = idx.thread_actuator[closing]
     thrust_act = idx.thrust_actuator.reshape(-1)
 
@@ -385,8 +391,8 @@ def run_mission(
                     qpos[b], qvel[b] = res.qpos[j], res.qvel[j]
                     length[b], rate[b] = res.closing_len[j], res.closing_rate[j]
                     locked[b] |= res.min_closing[j] <= mission.lock_fraction * L_init[b]
-                    if np.isnan(first_contact[b]) and res.ncon[j] > 0:
-                        first_contact[b] = t0 + tl.dt_control
+                    if np.isnan(first_contact[b]) and res.contact_step[j] > 0:
+                        first_contact[b] = t0 + res.contact_step[j] * dt
     finally:
         engine.close()
 
@@ -417,6 +423,8 @@ def run_mission(
         inside=inside, first_contact=first_contact, locked=locked,
         closing_tension=np.clip(ea * (length / L_rest - 1.0) + cdamp * rate, 0.0, mission.T_stall),
         wall_time=time.perf_counter() - t_wall, timestep=dt,
+        # the models carry the fidelity's stiffness already
+        dt_bound=np.array([stable_timestep(m, idx) for m in models]),
         trajectory=traj,
     )
 

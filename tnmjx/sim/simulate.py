@@ -21,6 +21,10 @@ class SimConfig:
 
     Attributes:
         engine: ``"mujoco"`` (the C engine, the default on CPU) or ``"mjx"``.
+            MJX needs ``model.debris_geom = "capsule"``: its sphere-cylinder
+            collision is inexact near the cylinder's ends (about 1 cm in
+            distance, 12 degrees in the normal, where the C engine is exact),
+            while its sphere-capsule collision is closed-form and agrees with C.
         mission: the :class:`MissionConfig`.
         fidelity: the :class:`Fidelity`.
         model: the :class:`~tnmjx.model.config.ModelConfig`.
@@ -38,6 +42,19 @@ class SimConfig:
     def __post_init__(self):
         if self.engine not in ENGINES:
             raise DesignError("engine", f"unknown engine {self.engine!r}", " or ".join(map(repr, ENGINES)))
+        if self.engine == "mjx" and self.model.debris_geom != "capsule":
+            raise DesignError(
+                "model.debris_geom",
+                f"{self.model.debris_geom!r} with engine 'mjx': MJX's sphere-cylinder contact is inexact near the "
+                "cylinder's ends; use ModelConfig(debris_geom='capsule')",
+                "'capsule' with engine 'mjx'",
+            )
+
+    @classmethod
+    def mjx(cls, **kw) -> SimConfig:
+        """An MJX config with the capsule debris it needs."""
+        model = kw.pop("model", ModelConfig()).replace(debris_geom="capsule")
+        return cls(engine="mjx", model=model, **kw)
 
 
 def simulate(
