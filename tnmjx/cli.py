@@ -4,6 +4,7 @@ Subcommands:
     models   write the 12 net-shape models to a folder and validate them
     main     the default job run by ``make run``
     design   print a design (``baseline`` or a JSON file) as a table
+    simulate simulate the capture mission of a design and print the outcome
 """
 
 from __future__ import annotations
@@ -50,6 +51,42 @@ def _cmd_design(args) -> int:
     return 0
 
 
+def format_outcome(design, out, i: int = 0) -> str:
+    """A plain-text outcome table of rollout ``i``."""
+    r = out.row(i)
+    lines = [
+        f"design            combination {design.combination} ({design.shape.name})",
+        f"success           {r['success']}",
+        f"fuel              {r['fuel']:.5f} kg",
+        f"I_CQI             {r['cqi']:.4f}   (V_n {r['V_n']:.1f} m^3, S_n {r['S_n']:.1f} m^2, q_n {r['q_n']:.3f} m)",
+        f"locked segments   {r['n_locked']} / 12",
+        f"failure           {r['failure']}" + (f" at {r['failure_time']:.2f} s (thread {r['failed_thread']})"
+                                               if r['failure'] != "none" else ""),
+        f"debris inside     {r['inside']}",
+        f"first contact     {r['first_contact']:.3f} s",
+        "peak tension      " + ", ".join(f"{c} {r['peak_' + c]:.1f} N" for c in ("net", "corner", "closing", "tether")),
+        f"time step         {out.timestep:.3g} s, wall {out.wall_time:.1f} s",
+    ]
+    return "\n".join(lines)
+
+
+def _cmd_simulate(args) -> int:
+    from tnmjx.design import reference_scenario
+    from tnmjx.model import ModelConfig
+    from tnmjx.sim import FIDELITIES, MissionConfig, SimConfig, simulate
+
+    design = _load_design(args.design)
+    mission = MissionConfig() if args.t_end is None else MissionConfig().shortened(args.t_end)
+    fidelity = FIDELITIES[args.fidelity]
+    if args.engine == "mjx":
+        config = SimConfig.mjx(mission=mission, fidelity=fidelity)
+    else:
+        config = SimConfig(engine="mujoco", mission=mission, fidelity=fidelity, model=ModelConfig())
+    out = simulate(design.shape, [design], reference_scenario(), config, progress=not args.quiet)
+    print(format_outcome(design, out))
+    return 0
+
+
 def _cmd_main(args) -> int:
     from tnmjx.design import N_COMBINATIONS, N_CONTINUOUS, baseline
     from tnmjx.model.validate import format_reports, write_models
@@ -63,6 +100,13 @@ def _cmd_main(args) -> int:
     print(format_reports(reports))
     print(f"\nall {len(reports)} shape models compile in MuJoCo {__import__('mujoco').__version__}, "
           f"take a finite mj_step and a finite jitted mjx.step; written to {Path(args.out).resolve()}")
+
+    from tnmjx.design import reference_scenario
+    from tnmjx.sim import PRODUCTION, SimConfig, simulate
+
+    print("\nbaseline capture in the reference scenario (C engine, production fidelity):")
+    out = simulate(b.shape, [b], reference_scenario(), SimConfig(fidelity=PRODUCTION), progress=True)
+    print(format_outcome(b, out))
     return 0
 
 
@@ -79,6 +123,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("design", help="print a design")
     p.add_argument("design", help="'baseline' or a design JSON file")
     p.set_defaults(func=_cmd_design)
+
+    p = sub.add_parser("simulate", help="simulate the capture mission of a design")
+    p.add_argument("--design", default="baseline", help="'baseline' (default) or a design JSON file")
+    p.add_argument("--engine", choices=("mujoco", "mjx"), default="mujoco")
+    p.add_argument("--fidelity", choices=("reference", "production"), default="reference")
+    p.add_argument("--t-end", type=float, default=None, help="end the mission early (s)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_simulate)
 
     p = sub.add_parser("main", help="the default job (make run)")
     p.add_argument("--out", default="models")

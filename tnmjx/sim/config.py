@@ -119,6 +119,12 @@ class Fidelity:
 #: Real thread stiffness at the stability-bound time step.
 REFERENCE = Fidelity()
 
+#: The fast setting validated against REFERENCE by benchmarks/fidelity.py (see its committed table):
+#: threads at a tenth of their stiffness (damping ratio kept), at the stability-bound step of that stiffness.
+PRODUCTION = Fidelity(name="production", stiffness_scale=0.1)
+
+FIDELITIES = {"reference": REFERENCE, "production": PRODUCTION}
+
 
 def load_config(path: str | Path) -> tuple[MissionConfig, Fidelity]:
     """Read ``[mission]`` (with an optional ``[mission.timeline]``) and ``[fidelity]`` tables from TOML."""

@@ -1,0 +1,43 @@
+"""The tnmjx command line."""
+
+import json
+import subprocess
+import sys
+
+from tnmjx.cli import main
+from tnmjx.design import baseline
+
+
+def test_models_command_writes_and_validates(tmp_path, capsys):
+    assert main(["models", "--out", str(tmp_path), "--quiet"]) == 0
+    files = sorted(p.name for p in tmp_path.glob("*.xml"))
+    assert len(files) == 12 and "nk11_kcls+1.xml" in files
+    assert "12 shape models written" in capsys.readouterr().out
+
+
+def test_design_command_reads_json(tmp_path, capsys):
+    path = tmp_path / "d.json"
+    path.write_text(baseline().replace(L_net=23.0).to_json())
+    assert main(["design", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "L_net" in out and "23" in out and "combination 7" in out
+
+
+def test_bad_design_file_is_a_clear_error(tmp_path, capsys):
+    path = tmp_path / "bad.json"
+    data = json.loads(baseline().to_json())
+    data["continuous"]["L_net"] = 40.0
+    path.write_text(json.dumps(data))
+    assert main(["simulate", "--design", str(path), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "L_net" in err and "[19, 25] m" in err
+
+
+def test_simulate_command_prints_the_outcome_table():
+    proc = subprocess.run(
+        [sys.executable, "-m", "tnmjx.cli", "simulate", "--t-end", "0.3", "--fidelity", "production", "--quiet"],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    for key in ("fuel", "I_CQI", "locked segments", "peak tension"):
+        assert key in proc.stdout
