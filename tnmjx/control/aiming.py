@@ -1,7 +1,8 @@
 """MU initial positions, aiming points and final velocities (SPEC sections 2 and 4).
 
-numpy only (no JAX): the model generator imports :func:`mu_initial_positions`
-to place the MU bodies.  Everything is batched over leading dimensions, so a
+numpy only (no JAX).  The MU start positions are the model generator's
+(:func:`tnmjx.model.params.mu_initial_positions`, one source for both), with
+input checks added here.  Everything is batched over leading dimensions, so a
 batch of designs is one call.
 
 MU order and corners (SPEC section 2): MU 1 at corner knot (0, 0), MU 2 at
@@ -16,15 +17,10 @@ from typing import NamedTuple
 import numpy as np
 
 from tnmjx.errors import DesignError
+from tnmjx.model import params as model_params
 
 #: Number of MUs.
 N_MU = 4
-
-#: Corner of each MU in units of L_net, (4, 2).
-MU_CORNERS = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
-
-#: Outward diagonal of each corner (unnormalised signs), (4, 2).
-MU_OUTWARD = 2.0 * MU_CORNERS - 1.0
 
 #: Sign of the aiming offset per MU along i and j: (-1)^i and (-1)^floor((i+1)/2), i = 1..4.
 AIM_SIGNS = np.array([[(-1.0) ** i, (-1.0) ** ((i + 1) // 2)] for i in range(1, N_MU + 1)])
@@ -62,11 +58,7 @@ def mu_initial_positions(L_net, L_ct) -> np.ndarray:
         (..., 4, 3) positions in frame O, m; z = 0.  MU 1 is at
         (-L_ct/sqrt2, -L_ct/sqrt2, 0), MU 4 at (L_net + L_ct/sqrt2, L_net + L_ct/sqrt2, 0).
     """
-    L_net = _positive("L_net", L_net)
-    L_ct = _positive("L_ct", L_ct)
-    L_net, L_ct = np.broadcast_arrays(L_net, L_ct)
-    xy = L_net[..., None, None] * MU_CORNERS + (L_ct[..., None, None] / np.sqrt(2.0)) * MU_OUTWARD
-    return np.concatenate([xy, np.zeros(xy.shape[:-1] + (1,))], axis=-1)
+    return model_params.mu_initial_positions(_positive("L_net", L_net), _positive("L_ct", L_ct))
 
 
 def aiming_points(r_D, dx, dy) -> np.ndarray:

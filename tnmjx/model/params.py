@@ -45,17 +45,28 @@ def net_thread_pairs(n_k: int) -> np.ndarray:
     return np.array(along_a + along_b, dtype=int)
 
 
-#: (a, b) of the corner knot of MU 1..4 as a multiple of (N_k - 1).
-MU_CORNERS = np.array([[0, 0], [1, 0], [0, 1], [1, 1]])
+#: Corner of each MU in units of L_net, (4, 2): MU 1 at knot (0, 0), MU 2 at (N_k-1, 0),
+#: MU 3 at (0, N_k-1), MU 4 at (N_k-1, N_k-1).
+MU_CORNERS = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+
+#: Outward diagonal of each corner (unnormalised signs), (4, 2).
+MU_OUTWARD = 2.0 * MU_CORNERS - 1.0
 
 
-def mu_initial_positions(L_net: float, L_ct: float) -> np.ndarray:
-    """MU start positions, (4, 3) m: L_ct beyond each corner along the outward diagonal."""
-    corners = MU_CORNERS * L_net
-    outward = (2 * MU_CORNERS - 1) / math.sqrt(2.0)
-    pos = np.zeros((4, 3))
-    pos[:, :2] = corners + L_ct * outward
-    return pos
+def mu_initial_positions(L_net, L_ct) -> np.ndarray:
+    """MU start positions: L_ct beyond each corner knot along the net's outward diagonal.
+
+    Args:
+        L_net: (...) net side length, m.
+        L_ct: (...) corner-thread length, m.
+
+    Returns:
+        (..., 4, 3) positions in frame O, m; z = 0.  MU 1 is at
+        (-L_ct/sqrt2, -L_ct/sqrt2, 0), MU 4 at (L_net + L_ct/sqrt2, L_net + L_ct/sqrt2, 0).
+    """
+    L_net, L_ct = np.broadcast_arrays(np.asarray(L_net, dtype=float), np.asarray(L_ct, dtype=float))
+    xy = L_net[..., None, None] * MU_CORNERS + (L_ct[..., None, None] / math.sqrt(2.0)) * MU_OUTWARD
+    return np.concatenate([xy, np.zeros(xy.shape[:-1] + (1,))], axis=-1)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -6,6 +6,7 @@ from tnmjx.sim.mission import Outcomes, Trajectory, run_mission, stable_timestep
 from tnmjx.sim.simulate import ENGINES, SimConfig, simulate
 
 __all__ = [
-    "ENGINES", "FIDELITIES", "PRODUCTION", "REFERENCE", "Fidelity", "MissionConfig", "Outcomes", "SimConfig", "Trajectory", "capture_quality",
-    "hull_volume_area", "load_config", "run_mission", "simulate", "stable_timestep", "winch_plan",
+    "ENGINES", "FIDELITIES", "PRODUCTION", "REFERENCE", "Fidelity", "MissionConfig", "Outcomes", "SimConfig",
+    "Trajectory", "capture_quality", "hull_volume_area", "load_config", "run_mission", "simulate",
+    "stable_timestep", "winch_plan",
 ]
