@@ -1,8 +1,12 @@
 """MDPSO against pymoo's MixedVariableGA and Optuna's TPE on the analytic mixed-discrete problems.
 
 Equal evaluation budgets (``--budget``, default 1000 evaluations per run);
-MDPSO runs ``--pop`` particles for budget / pop iterations with the stall rule
-off, so that every optimizer spends the whole budget.  Reported: the median
+MDPSO runs ``--pop`` particles (default 100, the study's population) for
+budget / pop iterations with the stall rule off, so that every optimizer
+spends the whole budget; pymoo's MixedVariableGA runs its own default
+population (``--ga-pop``, 50).  With 25 particles (40 iterations) MDPSO lost
+on all three problems: a small swarm converges onto its first discrete
+choices before the diversity step can help.  Reported: the median
 (and quartiles) over ``--seeds`` seeds of the best objective found, minus the
 known optimum (the gap; 0 is optimal).  Problems: mixed sphere and mixed
 Rosenbrock with a categorical choice, and cvxnonsep_psig20 over the 101
@@ -10,7 +14,7 @@ GNN-ReCo combinations (the combination one categorical with 101 options).
 
 Usage::
 
-    python benchmarks/bench_optimizers.py [--budget 1000] [--pop 25] [--seeds 10] [--data ../shared/data]
+    python benchmarks/bench_optimizers.py [--budget 1000] [--pop 100] [--ga-pop 50] [--seeds 10] [--data ../shared/data]
         [--out benchmarks/results/bench_optimizers.json] [--workers 2]
 """
 
@@ -100,22 +104,23 @@ RUNNERS = {"mdpso": run_mdpso, "pymoo_mixed_ga": run_pymoo, "optuna_tpe": run_op
 
 
 def _job(args):
-    name, opt, seed, budget, pop, data_dir = args
+    name, opt, seed, budget, pop, ga_pop, data_dir = args
     problem = _problem(name, data_dir)
     t0 = time.perf_counter()
-    best = RUNNERS[opt](problem, budget, seed, pop)
+    best = RUNNERS[opt](problem, budget, seed, ga_pop if opt == "pymoo_mixed_ga" else pop)
     return name, opt, seed, best, best - problem.f_star, time.perf_counter() - t0
 
 
-def run(budget: int = 1000, pop: int = 25, seeds: int = 10, data_dir: str | None = None, workers: int = 2) -> dict:
+def run(budget: int = 1000, pop: int = 100, seeds: int = 10, data_dir: str | None = None, workers: int = 2,
+        ga_pop: int = 50) -> dict:
     """Run the benchmark; returns the JSON-ready results."""
     data_dir = str(data_dir or ROOT / ".." / "shared" / "data")
     names = ("mixed_sphere", "mixed_rosenbrock", "psig20")
-    jobs = [(n, o, s, budget, pop, data_dir) for n in names for o in OPTIMIZERS for s in range(seeds)]
+    jobs = [(n, o, s, budget, pop, ga_pop, data_dir) for n in names for o in OPTIMIZERS for s in range(seeds)]
     with ProcessPoolExecutor(max_workers=workers) as ex:
         rows = list(ex.map(_job, jobs))
     out: dict = {
-        "budget_evals": budget, "mdpso_pop": pop, "mdpso_iters": budget // pop, "seeds": seeds,
+        "budget_evals": budget, "mdpso_pop": pop, "mdpso_iters": budget // pop, "ga_pop": ga_pop, "seeds": seeds,
         "metric": "best objective found minus known optimum (gap), over seeds",
         "python": platform.python_version(), "problems": {},
     }
@@ -144,13 +149,14 @@ def run(budget: int = 1000, pop: int = 25, seeds: int = 10, data_dir: str | None
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--budget", type=int, default=1000)
-    ap.add_argument("--pop", type=int, default=25)
+    ap.add_argument("--pop", type=int, default=100, help="MDPSO particles")
+    ap.add_argument("--ga-pop", type=int, default=50, help="MixedVariableGA population")
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--data", default=None)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "bench_optimizers.json"))
     a = ap.parse_args(argv)
-    res = run(a.budget, a.pop, a.seeds, a.data, a.workers)
+    res = run(a.budget, a.pop, a.seeds, a.data, a.workers, a.ga_pop)
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     Path(a.out).write_text(json.dumps(res, indent=2) + "\n")
     print(f"{'problem':18s} {'optimizer':16s} {'median gap':>12s} {'median best':>12s}")

@@ -48,15 +48,10 @@ def _positive(name, x) -> np.ndarray:
 
 
 def mu_initial_positions(L_net, L_ct) -> np.ndarray:
-    """Initial MU positions, L_ct beyond each corner knot along the outward diagonal.
+    """:func:`tnmjx.model.params.mu_initial_positions`, (..., 4, 3) m, with its inputs checked.
 
-    Args:
-        L_net: (...) net side length, m.
-        L_ct: (...) corner-thread length, m.
-
-    Returns:
-        (..., 4, 3) positions in frame O, m; z = 0.  MU 1 is at
-        (-L_ct/sqrt2, -L_ct/sqrt2, 0), MU 4 at (L_net + L_ct/sqrt2, L_net + L_ct/sqrt2, 0).
+    Raises:
+        DesignError: a non-finite or non-positive L_net or L_ct.
     """
     return model_params.mu_initial_positions(_positive("L_net", L_net), _positive("L_ct", L_ct))
 
