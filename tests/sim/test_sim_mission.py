@@ -170,3 +170,15 @@ def test_draped_net_is_not_pierced(baseline_capture, baseline_shape):
                 assert not _segment_hits_triangle(p0, p1, k00, k10, k11), f"cell ({a},{b}) cut at t={t:.2f}"
                 assert not _segment_hits_triangle(p0, p1, k00, k11, k01), f"cell ({a},{b}) cut at t={t:.2f}"
     assert worst <= 0.02, f"knot sphere penetration {worst:.3f} m"
+
+
+def test_outcome_does_not_depend_on_the_batch(baseline_shape):
+    """Each design steps at its own stability bound: alone or in a batch, the same outcome."""
+    cfg = SimConfig(fidelity=FAST, mission=MissionConfig().shortened(1.0))
+    a, b, c = baseline(), baseline().replace(r_thread=5e-4), baseline().replace(L_net=24.0)
+    alone = simulate(baseline_shape, [a], reference_scenario(), cfg)
+    batch = simulate(baseline_shape, [c, b, a], reference_scenario(), cfg)
+    assert len(set(np.round(batch.dt_bound, 8))) == 3, "three different stability bounds"
+    for key, value in alone.row(0).items():
+        other = batch.row(2)[key]
+        assert value == other or (value != value and other != other), key

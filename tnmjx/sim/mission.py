@@ -69,7 +69,8 @@ class Outcomes:
         locked: (B, 12) bool, which closing segments locked.
         closing_tension: (B, 12) N, closing-segment tensions at the end.
         wall_time: wall seconds for the whole batch.
-        timestep: physics step used, s.
+        timestep: physics step used, s (the smallest, where sub-batches
+            stepped differently; each design steps at its own bound).
         dt_bound: (B,) s, each design's explicit stability bound
             (:func:`stable_timestep`) with the fidelity's stiffness; a step
             above it makes tension failures numerical artefacts.
@@ -185,10 +186,34 @@ def stable_timestep(model, index, stiffness_scale: float = 1.0, closing_floor: f
     return float(np.min(np.sqrt(2.0 * model.body_mass[bodies] / ksum[bodies])))
 
 
+def steps_per_period(dt: float, dt_control: float) -> int:
+    """Physics steps per control period for a step of at most ``dt``."""
+    return max(1, math.ceil(dt_control / dt - 1e-9))
+
+
+def design_steps(shape_model: ShapeModel, design: Design, scenario: Scenario, fidelity: Fidelity,
+                 mission: MissionConfig) -> int:
+    """Steps per control period that ``design`` needs at ``fidelity`` (its own stability bound).
+
+    A design's step depends on that design alone, so its outcome does not
+    depend on the batch it is simulated in; :func:`tnmjx.sim.simulate` groups
+    a batch by this number.
+    """
+    if fidelity.timestep is not None:
+        return steps_per_period(fidelity.timestep, mission.timeline.dt_control)
+    m, _ = design_model(shape_model, design, scenario)
+    dt = fidelity.dt_safety * stable_timestep(m, shape_model.index, fidelity.stiffness_scale)
+    return steps_per_period(dt, mission.timeline.dt_control)
+
+
 def prepare_models(
     shape_model: ShapeModel, designs: list[Design], scenario: Scenario, fidelity: Fidelity, mission: MissionConfig
 ):
-    """Per-design C models with the fidelity applied, and the common time step.
+    """Per-design C models with the fidelity applied, and the batch's time step.
+
+    With an automatic step (``fidelity.timestep is None``) the batch steps at
+    the smallest of its designs' steps; :func:`tnmjx.sim.simulate` only forms
+    batches whose designs need the same step.
 
     Returns:
         (models, params, dt, n_sub): MjModels and DesignParams per design, the
@@ -210,7 +235,7 @@ def prepare_models(
         )
     else:
         dt = fidelity.timestep
-    n_sub = max(1, math.ceil(dt_control / dt - 1e-9))
+    n_sub = steps_per_period(dt, dt_control)
     dt = dt_control / n_sub
     s, sq = fidelity.stiffness_scale, math.sqrt(fidelity.stiffness_scale)
     for m, p in zip(models, params, strict=True):
@@ -224,6 +249,31 @@ def prepare_models(
             m.actuator_biasprm[act, 2] *= sq
             m.actuator_gainprm[act[closing], 1] *= s
     return models, params, dt, n_sub
+
+
+def concatenate(parts: list[tuple[np.ndarray, Outcomes]], n: int) -> Outcomes:
+    """Merge the outcomes of sub-batches (each with the indices it covers) into one of length n."""
+    if len(parts) == 1 and np.array_equal(parts[0][0], np.arange(n)):
+        return parts[0][1]
+    fields = {}
+    for f in dataclasses.fields(Outcomes):
+        if f.name in ("wall_time", "timestep", "trajectory"):
+            continue
+        first = getattr(parts[0][1], f.name)
+        out = np.empty((n,) + first.shape[1:], dtype=first.dtype)
+        for ids, o in parts:
+            out[ids] = getattr(o, f.name)
+        fields[f.name] = out
+    traj = None
+    if all(o.trajectory is not None for _, o in parts):
+        t = parts[0][1].trajectory.t
+        qpos = np.empty((n,) + parts[0][1].trajectory.qpos.shape[1:])
+        thrust = np.empty((n,) + parts[0][1].trajectory.thrust.shape[1:])
+        for ids, o in parts:
+            qpos[ids], thrust[ids] = o.trajectory.qpos, o.trajectory.thrust
+        traj = Trajectory(t, qpos, thrust)
+    return Outcomes(**fields, wall_time=sum(o.wall_time for _, o in parts),
+                    timestep=min(o.timestep for _, o in parts), trajectory=traj)
 
 
 def winch_plan(L_rest, L_init, length, rate, ea, c, t0, n_sub, dt, mission: MissionConfig):

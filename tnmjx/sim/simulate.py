@@ -5,12 +5,14 @@ from __future__ import annotations
 import dataclasses
 from functools import partial
 
+import numpy as np
+
 from tnmjx.design import Design, NetShape, Scenario, reference_scenario
 from tnmjx.errors import DesignError
 from tnmjx.model.config import ModelConfig
 from tnmjx.model.fields import ShapeModel, build_shape
 from tnmjx.sim.config import REFERENCE, Fidelity, MissionConfig
-from tnmjx.sim.mission import Outcomes, run_mission
+from tnmjx.sim.mission import Outcomes, concatenate, design_steps, run_mission
 
 ENGINES = ("mujoco", "mjx")
 
@@ -97,5 +99,12 @@ def simulate(
         from tnmjx.sim.engine_mjx import MJXEngine
 
         factory = MJXEngine
-    return run_mission(factory, sm, designs, scenario, config.mission, config.fidelity,
-                       frame_rate=config.frame_rate, progress=progress)
+    # Each design steps at its own stability bound, so a design's outcome does not depend on its batch.
+    steps = np.array([design_steps(sm, d, scenario, config.fidelity, config.mission) for d in designs])
+    parts = []
+    for n_sub in np.unique(steps):
+        ids = np.flatnonzero(steps == n_sub)
+        out = run_mission(factory, sm, [designs[i] for i in ids], scenario, config.mission, config.fidelity,
+                          frame_rate=config.frame_rate, progress=progress)
+        parts.append((ids, out))
+    return concatenate(parts, len(designs))
