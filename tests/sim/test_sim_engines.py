@@ -77,3 +77,15 @@ def test_baseline_runs_on_mjx():
     assert x.failure[0] == "none" and np.isfinite(x.cqi[0])
     np.testing.assert_allclose(x.fuel, c.fuel, rtol=1e-3)
     np.testing.assert_allclose(x.q_n, c.q_n, rtol=1e-4)
+
+
+def test_auto_engine_is_the_c_engine_on_a_cpu():
+    import jax
+
+    cfg = SimConfig().resolved()
+    if jax.default_backend() == "cpu":
+        assert cfg.engine == "mujoco" and cfg.model.debris_geom == "cylinder"
+    else:
+        assert cfg.engine == "mjx" and cfg.model.debris_geom == "capsule"
+    with pytest.raises(DesignError, match="capsule"):
+        simulate(build_shape(baseline().shape), [baseline()], None, SimConfig.mjx())

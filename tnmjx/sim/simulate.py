@@ -14,7 +14,7 @@ from tnmjx.model.fields import ShapeModel, build_shape
 from tnmjx.sim.config import REFERENCE, Fidelity, MissionConfig
 from tnmjx.sim.mission import Outcomes, concatenate, design_steps, run_mission
 
-ENGINES = ("mujoco", "mjx")
+ENGINES = ("auto", "mujoco", "mjx")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -22,7 +22,9 @@ class SimConfig:
     """Everything that decides a simulated outcome besides the design and scenario.
 
     Attributes:
-        engine: ``"mujoco"`` (the C engine, the default on CPU) or ``"mjx"``.
+        engine: ``"auto"`` (default: the faster engine for the device: the C
+            engine on a CPU, MJX with the capsule debris where JAX has a GPU
+            or TPU), ``"mujoco"`` (the C engine) or ``"mjx"``.
             MJX needs ``model.debris_geom = "capsule"``: its sphere-cylinder
             collision is inexact near the cylinder's ends (about 1 cm in
             distance, 12 degrees in the normal, where the C engine is exact),
@@ -34,7 +36,7 @@ class SimConfig:
         frame_rate: record a trajectory at this rate, Hz (None: none).
     """
 
-    engine: str = "mujoco"
+    engine: str = "auto"
     mission: MissionConfig = dataclasses.field(default_factory=MissionConfig)
     fidelity: Fidelity = REFERENCE
     model: ModelConfig = dataclasses.field(default_factory=ModelConfig)
@@ -51,6 +53,16 @@ class SimConfig:
                 "cylinder's ends; use ModelConfig(debris_geom='capsule')",
                 "'capsule' with engine 'mjx'",
             )
+
+    def resolved(self) -> SimConfig:
+        """This config with ``engine="auto"`` replaced by the engine it picks on this machine."""
+        if self.engine != "auto":
+            return self
+        import jax
+
+        if jax.default_backend() in ("gpu", "tpu", "cuda", "rocm"):
+            return dataclasses.replace(self, engine="mjx", model=self.model.replace(debris_geom="capsule"))
+        return dataclasses.replace(self, engine="mujoco")
 
     @classmethod
     def mjx(cls, **kw) -> SimConfig:
@@ -79,9 +91,12 @@ def simulate(
     Returns:
         :class:`~tnmjx.sim.mission.Outcomes` in the order of ``designs``.
     """
-    config = SimConfig() if config is None else config
+    config = (SimConfig() if config is None else config).resolved()
     scenario = reference_scenario() if scenario is None else scenario
     sm = shape if isinstance(shape, ShapeModel) else build_shape(shape, config.model)
+    if config.engine == "mjx" and sm.config.debris_geom != "capsule":
+        raise DesignError("shape_model.config.debris_geom", "MJX needs a shape model built with the capsule debris",
+                          "'capsule' with engine 'mjx'")
     designs = list(designs)
     if not designs:
         raise DesignError("designs", "empty batch", "at least one design")
