@@ -1,0 +1,61 @@
+"""Local, 2-worker Dask and resumed evaluations store identical outcomes (real simulator, short mission)."""
+
+import pytest
+from _evaluate_helpers import SHORT, aiming_variants
+
+from tnmjx.evaluate import OUTCOME_NAMES, EvaluateConfig, Store, evaluate
+from tnmjx.evaluate.store import INPUT_COLUMNS
+
+pytest.importorskip("distributed")
+
+COLUMNS = ("key", *(n for n, _ in INPUT_COLUMNS), *OUTCOME_NAMES)
+
+
+def _stored(st: Store) -> dict:
+    return {r["key"]: r for r in st.rows(COLUMNS)}
+
+
+def _same(a: dict, b: dict) -> bool:
+    """Equal rows, NaN equal to NaN, bit for bit otherwise."""
+    if a.keys() != b.keys():
+        return False
+    for k in a:
+        for c in COLUMNS:
+            x, y = a[k][c], b[k][c]
+            if isinstance(x, float) and x != x:
+                if not (isinstance(y, float) and y != y):
+                    return False
+            elif x != y or type(x) is not type(y):
+                return False
+    return True
+
+
+def test_local_dask_and_resumed_are_identical(tmp_path):
+    designs = aiming_variants(8, start=3)
+    local_cfg = EvaluateConfig(sim=SHORT, max_batch=4)
+    with Store(tmp_path / "local.db") as st:
+        local = evaluate(designs, config=local_cfg, store=st)
+        local_rows = _stored(st)
+    assert local.simulated == 8
+
+    # resumed: half the designs first (other batch compositions), then all
+    with Store(tmp_path / "resumed.db") as st:
+        evaluate(designs[1::2], config=local_cfg, store=st)
+        resumed = evaluate(designs, config=local_cfg, store=st)
+        resumed_rows = _stored(st)
+    assert resumed.simulated == 4 and resumed.cached.sum() == 4
+
+    dask_cfg = EvaluateConfig(sim=SHORT, max_batch=4, workers=2)
+    with Store(tmp_path / "dask.db") as st:
+        dask = evaluate(designs, config=dask_cfg, store=st)
+        dask_rows = _stored(st)
+        workers = {b["worker"] for b in st.batches()}
+    assert dask.simulated == 8
+    assert all(w.startswith("tcp://127.0.0.1:") for w in workers), workers
+
+    assert _same(local_rows, dask_rows)
+    assert _same(local_rows, resumed_rows)
+    for res in (dask, resumed):
+        assert res.keys == local.keys
+        assert (res.objective == local.objective).all() and (res.fuel == local.fuel).all()
+        assert (res.failure == local.failure).all()

@@ -1,0 +1,105 @@
+"""Distributed evaluation on Dask: workers simulate, the coordinator writes.
+
+:class:`DaskBackend` connects to the scheduler named in
+``EvaluateConfig.scheduler``, or starts a local cluster of
+``EvaluateConfig.workers`` single-threaded worker processes bound to
+127.0.0.1 (no dashboard).  Each batch (:class:`~tnmjx.evaluate.evaluator.BatchJob`)
+is one task; a worker keeps one shape model per shape in a worker plugin
+(:class:`ShapeModelPlugin`), so a shape is built once per worker process.
+Results come back to the coordinating process, which commits each batch to
+the store as it completes; workers never touch the store.
+
+Batches are planned by the coordinator exactly as for local evaluation, and
+each design's outcome does not depend on its batch (see
+:mod:`tnmjx.evaluate.evaluator`), so stored outcomes are identical to a
+local evaluation's.
+"""
+
+from __future__ import annotations
+
+import logging
+import uuid
+
+from tnmjx.errors import TnmjxError
+from tnmjx.evaluate.evaluator import BatchJob, BatchResult, ShapeModelCache, run_batch
+
+PLUGIN_NAME = "tnmjx-shape-models"
+
+try:  # distributed is an optional dependency (the ``dist`` extra)
+    from distributed import WorkerPlugin as _WorkerPlugin
+except ImportError:  # pragma: no cover - exercised only without distributed
+    _WorkerPlugin = object
+
+
+class ShapeModelPlugin(_WorkerPlugin):
+    """Holds a worker process's :class:`ShapeModelCache`."""
+
+    name = PLUGIN_NAME
+
+    def setup(self, worker) -> None:
+        self.cache = ShapeModelCache()
+
+
+def _run_on_worker(job: BatchJob) -> BatchResult:
+    from distributed import get_worker
+
+    worker = get_worker()
+    plugin = worker.plugins.get(PLUGIN_NAME)
+    cache = plugin.cache if plugin is not None else ShapeModelCache()
+    res = run_batch(job, cache)
+    return BatchResult(res.batch_id, res.records, res.wall_time, str(worker.address))
+
+
+class DaskBackend:
+    """A Dask client for the duration of a ``with`` block.
+
+    Args:
+        config: an :class:`~tnmjx.evaluate.evaluator.EvaluateConfig`; its
+            ``scheduler`` (an address) or ``workers`` (a local cluster) is used.
+    """
+
+    def __init__(self, config):
+        self.config = config
+        self.cluster = None
+        self.client = None
+
+    def __enter__(self) -> DaskBackend:
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError:
+            raise TnmjxError("distributed evaluation needs dask.distributed (pip install 'tnmjx[dist]')") from None
+        if self.config.scheduler is not None:
+            try:
+                self.client = Client(self.config.scheduler, timeout="30s")
+            except OSError as exc:
+                raise TnmjxError(f"scheduler: cannot connect to {self.config.scheduler!r}: {exc}") from None
+        else:
+            self.cluster = LocalCluster(n_workers=self.config.workers, threads_per_worker=1, processes=True,
+                                        host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR)
+            self.client = Client(self.cluster)
+        self.client.register_plugin(ShapeModelPlugin(), name=PLUGIN_NAME)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.client is not None:
+            self.client.close()
+            self.client = None
+        if self.cluster is not None:
+            self.cluster.close()
+            self.cluster = None
+
+    def run(self, jobs: list[BatchJob], commit) -> None:
+        """Run ``jobs`` on the cluster; call ``commit(result)`` here, in this process, as each completes."""
+        from distributed import as_completed
+
+        if self.client is None:
+            raise TnmjxError("DaskBackend.run outside its with-block")
+        tag = uuid.uuid4().hex[:8]
+        futures = [self.client.submit(_run_on_worker, job, key=f"tnmjx-batch-{tag}-{job.batch_id}", pure=False)
+                   for job in jobs]
+        try:
+            for fut in as_completed(futures):
+                commit(fut.result())
+        finally:
+            for fut in futures:
+                fut.release()
