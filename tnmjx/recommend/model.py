@@ -1,0 +1,201 @@
+"""The edge-flow graph network of GNN-NavCo (SPEC section 8), in plain PyTorch.
+
+An encoder passes messages over the fully connected subgraph of n nodes
+(combinations) under one context X; a residual MLP decoder maps each ordered
+node pair (with X) to a score, and the predicted objective difference is the
+antisymmetric part of that score:
+
+    f_hat(i, j; X) = g(e_i, e_j, X) - g(e_j, e_i, X),
+
+so f_hat(i, j) = -f_hat(j, i) and f_hat(i, i) = 0 hold exactly, for any
+weights, in training (the dropout mask of g(i, j) and g(j, i) may differ,
+the difference is still antisymmetric) and at inference.  Antisymmetry is
+therefore built in rather than encouraged by a loss; what the architecture
+does not guarantee is a consistent flow (zero sum around every cycle), which
+the cycle loss of :mod:`tnmjx.recommend.train` encourages.
+
+Why plain torch and not PyTorch Geometric: every subgraph is complete and
+all subgraphs of a data set have the same size, so the graph is a dense
+(B, n, n) batch; mean aggregation over the other nodes is one sum, and the
+pair decoder is a broadcast over (B, n, n).  Sparse edge lists and scatter
+kernels would add a dependency and be slower on such graphs.
+
+Determinism: parameters are initialised from an explicit ``torch.Generator``
+and dropout draws its masks from a generator passed to ``forward``, so a
+seed fixes a training run without touching torch's global random state.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import torch
+from torch import nn
+
+from tnmjx.errors import DesignError
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelConfig:
+    """Hyper-parameters of :class:`EdgeFlowNet` (defaults: SPEC section 8).
+
+    Attributes:
+        n_features: k, node features per combination (tether-net 7, psig20 10).
+        n_context: n_x, continuous variables of the context X (tether-net 17, psig20 10).
+        hidden: encoder width (SPEC: 128).
+        embed: node-embedding width (SPEC: 64).
+        n_layers: message-passing layers (SPEC: 3).
+        decoder_layers: linear layers of the residual decoder, input and output included (SPEC: 5).
+        decoder_width: width of the decoder.  Not fixed by the SPEC; the decoder runs on all
+            n^2 pairs, so its width sets the recommender's latency (64 keeps 100 x 30-node
+            subgraphs near 20 ms on a 2-core CPU; 128 is about 4x slower).
+        dropout: dropout probability in encoder and decoder (SPEC: 0.3).
+    """
+
+    n_features: int
+    n_context: int
+    hidden: int = 128
+    embed: int = 64
+    n_layers: int = 3
+    decoder_layers: int = 5
+    decoder_width: int = 64
+    dropout: float = 0.3
+
+    def __post_init__(self):
+        for name in ("n_features", "n_context", "hidden", "embed", "n_layers", "decoder_width"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise DesignError(name, f"invalid value {value!r}", "an integer >= 1")
+        if not isinstance(self.decoder_layers, int) or self.decoder_layers < 2:
+            raise DesignError("decoder_layers", f"invalid value {self.decoder_layers!r}", "an integer >= 2")
+        if not 0.0 <= float(self.dropout) < 1.0:
+            raise DesignError("dropout", f"invalid value {self.dropout!r}", "[0, 1)")
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> ModelConfig:
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(d) - names
+        if unknown:
+            raise DesignError("model config", f"unknown keys {sorted(unknown)}", ", ".join(sorted(names)))
+        return cls(**d)
+
+
+def _linear(n_in: int, n_out: int, generator: torch.Generator | None) -> nn.Linear:
+    """nn.Linear with PyTorch's default initialisation drawn from ``generator``."""
+    lin = nn.Linear(n_in, n_out)
+    with torch.no_grad():
+        nn.init.kaiming_uniform_(lin.weight, a=math.sqrt(5), generator=generator)
+        bound = 1.0 / math.sqrt(n_in)
+        nn.init.uniform_(lin.bias, -bound, bound, generator=generator)
+    return lin
+
+
+def _dropout(h: torch.Tensor, p: float, training: bool, generator: torch.Generator | None) -> torch.Tensor:
+    """Inverted dropout whose mask comes from ``generator`` (identity in eval mode or for p = 0)."""
+    if not training or p == 0.0:
+        return h
+    keep = torch.rand(h.shape, generator=generator, dtype=h.dtype) >= p
+    return h * keep / (1.0 - p)
+
+
+class EdgeFlowNet(nn.Module):
+    r"""Edge-flow graph network: predicted objective differences on complete subgraphs.
+
+    Encoder (fully connected message passing, mean aggregation as in
+    GraphSAGE), with :math:`m_i` the node mask and :math:`x` the context:
+
+    .. math::
+
+        h_i^0 = W_0 [z_i, x] + b_0, \qquad
+        \bar h_i^l = \frac{\sum_{j \ne i} m_j h_j^l}{\sum_{j \ne i} m_j},
+
+        h_i^{l+1} = h_i^l + \mathrm{drop}\big(\mathrm{SiLU}(\mathrm{LN}(
+            W_s^l h_i^l + W_n^l \bar h_i^l + W_x^l x))\big), \qquad
+        e_i = W_e h_i^L.
+
+    Decoder (residual MLP over ordered pairs; the first layer acts on
+    :math:`[e_i, e_j, x]` and is evaluated per node, then broadcast):
+
+    .. math::
+
+        d^0_{ij} = \mathrm{SiLU}(A e_i + B e_j + C x + c), \quad
+        d^{l+1}_{ij} = d^l_{ij} + \mathrm{drop}(\mathrm{SiLU}(W^l d^l_{ij})), \quad
+        g_{ij} = w^\top d_{ij},
+
+        \hat f(i, j; x) = g_{ij} - g_{ji}.
+
+    Shapes:
+        - **input:** node features z (B, n, k) normalised, context x (B, n_x) in [0, 1],
+          optional node mask (B, n) bool (False = padding / failed evaluation).
+        - **output:** f_hat (B, n, n), antisymmetric; rows and columns of masked nodes are 0.
+    """
+
+    def __init__(self, config: ModelConfig, generator: torch.Generator | None = None):
+        super().__init__()
+        c = config
+        self.config = c
+        self.inp = _linear(c.n_features + c.n_context, c.hidden, generator)
+        self.self_lin = nn.ModuleList(_linear(c.hidden, c.hidden, generator) for _ in range(c.n_layers))
+        self.nb_lin = nn.ModuleList(_linear(c.hidden, c.hidden, generator) for _ in range(c.n_layers))
+        self.ctx_lin = nn.ModuleList(_linear(c.n_context, c.hidden, generator) for _ in range(c.n_layers))
+        self.norms = nn.ModuleList(nn.LayerNorm(c.hidden) for _ in range(c.n_layers))
+        self.emb = _linear(c.hidden, c.embed, generator)
+        self.dec_i = _linear(c.embed, c.decoder_width, generator)
+        self.dec_j = nn.Linear(c.embed, c.decoder_width, bias=False)
+        self.dec_x = nn.Linear(c.n_context, c.decoder_width, bias=False)
+        with torch.no_grad():
+            for lin in (self.dec_j, self.dec_x):
+                nn.init.kaiming_uniform_(lin.weight, a=math.sqrt(5), generator=generator)
+        self.dec_blocks = nn.ModuleList(
+            _linear(c.decoder_width, c.decoder_width, generator) for _ in range(c.decoder_layers - 2)
+        )
+        self.dec_out = _linear(c.decoder_width, 1, generator)
+
+    def encode(
+        self, z: torch.Tensor, x: torch.Tensor, mask: torch.Tensor | None = None,
+        generator: torch.Generator | None = None,
+    ) -> torch.Tensor:
+        """Node embeddings e (B, n, embed) from z (B, n, k), x (B, n_x) and mask (B, n)."""
+        b, n, _ = z.shape
+        m = torch.ones(b, n, 1, dtype=z.dtype) if mask is None else mask.to(z.dtype).unsqueeze(-1)
+        p = self.config.dropout
+        h = self.inp(torch.cat([z, x.unsqueeze(1).expand(b, n, x.shape[-1])], dim=-1))
+        for s_lin, n_lin, x_lin, norm in zip(self.self_lin, self.nb_lin, self.ctx_lin, self.norms, strict=True):
+            hm = h * m
+            count = (m.sum(dim=1, keepdim=True) - m).clamp_min(1.0)
+            mean_others = (hm.sum(dim=1, keepdim=True) - hm) / count
+            upd = norm(s_lin(h) + n_lin(mean_others) + x_lin(x).unsqueeze(1))
+            h = h + _dropout(nn.functional.silu(upd), p, self.training, generator)
+        return self.emb(h)
+
+    def pair_scores(
+        self, e: torch.Tensor, x: torch.Tensor, generator: torch.Generator | None = None
+    ) -> torch.Tensor:
+        """g (B, n, n): the decoder on every ordered pair (i, j) of embeddings e (B, n, embed) under x (B, n_x)."""
+        p = self.config.dropout
+        d = self.dec_i(e).unsqueeze(2) + self.dec_j(e).unsqueeze(1) + self.dec_x(x)[:, None, None, :]
+        d = nn.functional.silu(d)
+        for blk in self.dec_blocks:
+            d = d + _dropout(nn.functional.silu(blk(d)), p, self.training, generator)
+        return self.dec_out(d).squeeze(-1)
+
+    def forward(
+        self, z: torch.Tensor, x: torch.Tensor, mask: torch.Tensor | None = None,
+        generator: torch.Generator | None = None,
+    ) -> torch.Tensor:
+        """f_hat (B, n, n), exactly antisymmetric; see the class docstring."""
+        if z.ndim != 3 or z.shape[-1] != self.config.n_features:
+            raise DesignError("z", f"wrong shape {tuple(z.shape)}", f"(B, n, {self.config.n_features})")
+        if x.ndim != 2 or x.shape != (z.shape[0], self.config.n_context):
+            raise DesignError("x", f"wrong shape {tuple(x.shape)}", f"({z.shape[0]}, {self.config.n_context})")
+        e = self.encode(z, x, mask, generator)
+        g = self.pair_scores(e, x, generator)
+        f = g - g.transpose(1, 2)
+        if mask is not None:
+            mf = mask.to(f.dtype)
+            f = f * mf.unsqueeze(2) * mf.unsqueeze(1)
+        return f
