@@ -102,10 +102,10 @@ def _cmd_main(args) -> int:
           f"take a finite mj_step and a finite jitted mjx.step; written to {Path(args.out).resolve()}")
 
     from tnmjx.design import reference_scenario
-    from tnmjx.sim import PRODUCTION, SimConfig, simulate
+    from tnmjx.sim import REFERENCE, SimConfig, simulate
 
-    print("\nbaseline capture in the reference scenario (C engine, production fidelity):")
-    out = simulate(b.shape, [b], reference_scenario(), SimConfig(fidelity=PRODUCTION), progress=True)
+    print("\nbaseline capture in the reference scenario (C engine, reference fidelity):")
+    out = simulate(b.shape, [b], reference_scenario(), SimConfig(fidelity=REFERENCE), progress=True)
     print(format_outcome(b, out))
     return 0
 
