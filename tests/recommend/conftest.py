@@ -12,7 +12,7 @@ from tnmjx.design import catalogue
 from tnmjx.recommend import TrainConfig, build_dataset, synthetic_objective, train
 
 N_X = 6  # continuous variables of the synthetic problem
-TRAIN_SECONDS = 30.0  # wall-clock budget of the shared training run
+TRAIN_EPOCHS = 60  # a fixed epoch count (not a time limit) keeps the shared model deterministic
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -39,9 +39,9 @@ def synthetic_dataset(synthetic):
 
 @pytest.fixture(scope="session")
 def trained(synthetic_dataset):
-    """(TrainResult, seconds) of the shared run: lambda_cycle 0.003, at most TRAIN_SECONDS of training."""
+    """(TrainResult, seconds) of the shared run: lambda_cycle 0.003, TRAIN_EPOCHS epochs."""
     t0 = time.perf_counter()
-    res = train(synthetic_dataset, TrainConfig(epochs=400, patience=0, seed=0), time_limit=TRAIN_SECONDS)
+    res = train(synthetic_dataset, TrainConfig(epochs=TRAIN_EPOCHS, patience=0, seed=0))
     return res, time.perf_counter() - t0
 
 

@@ -107,3 +107,25 @@ def test_sample_subgraphs_distinct_and_include_cached():
         assert set(row[1:15]) <= set(nb[row[0]])
     with pytest.raises(DesignError):
         sample_subgraphs(cached, nb, 180, 30, 18, rng)
+
+
+def test_tethernet_recommender_batched_over_particles():
+    from tnmjx.design import variables
+    from tnmjx.optimize import Recommender
+    from tnmjx.recommend import TrainedModel, tethernet_recommender
+
+    feats = catalogue.feature_matrix()
+    net = EdgeFlowNet(ModelConfig(7, 17), torch.Generator().manual_seed(0))
+    reco = tethernet_recommender(TrainedModel(net, feats.min(axis=0), feats.max(axis=0), 1.0))
+    assert isinstance(reco, Recommender)
+    rng = np.random.default_rng(0)
+    x = variables.denormalize(rng.random((100, 17)))
+    cached = rng.integers(1, 181, 100)
+    out = reco(x, cached, np.random.default_rng(1))
+    assert out.shape == (100,) and np.all((out >= 1) & (out <= 180))
+    # the pick is the argmin of the least-squares scores on the sampled subgraph
+    nodes = reco.subgraphs(cached, np.random.default_rng(1))
+    phi = reco.rank(x, nodes)
+    np.testing.assert_array_equal(out, nodes[np.arange(100), np.argmin(phi, axis=1)] + 1)
+    with pytest.raises(DesignError):
+        reco(x, np.full(100, 181), rng)
