@@ -33,7 +33,7 @@ def _sim_config(args):
         mission = mission.shortened(args.t_end)
     if args.engine == "mjx":
         return SimConfig.mjx(mission=mission, fidelity=fidelity)
-    return SimConfig(engine="mujoco", mission=mission, fidelity=fidelity, model=ModelConfig())
+    return SimConfig(engine=args.engine, mission=mission, fidelity=fidelity, model=ModelConfig())
 
 
 def _cmd_evaluate(args) -> int:
@@ -145,7 +145,8 @@ def add_commands(subparsers) -> None:
     p.add_argument("--store", default=DEFAULT_STORE, help=f"SQLite store (default: {DEFAULT_STORE})")
     p.add_argument("--config", default=None, help="TOML with [mission] and [fidelity] tables")
     p.add_argument("--fidelity", choices=("production", "reference"), default="production")
-    p.add_argument("--engine", choices=("mujoco", "mjx"), default="mujoco")
+    p.add_argument("--engine", choices=("auto", "mujoco", "mjx"), default="auto",
+                   help="simulator engine (default auto: the C engine on a CPU, MJX on a GPU)")
     p.add_argument("--t-end", type=float, default=None, help="shortened mission ending at this time, s")
     p.add_argument("--workers", type=int, default=1, help="local Dask worker processes (default 1: none)")
     p.add_argument("--scheduler", default=None, help="Dask scheduler address of a running cluster")

@@ -68,8 +68,10 @@ class EvaluateConfig:
     """How evaluations are run.
 
     Attributes:
-        sim: the simulator settings (default: C engine, PRODUCTION fidelity,
-            the full mission).  They enter every evaluation's key.
+        sim: the simulator settings (default: the simulator's default
+            engine, PRODUCTION fidelity, the full mission).  They enter every
+            evaluation's key; an ``"auto"`` engine is resolved by the
+            coordinating process (:func:`tnmjx.evaluate.keys.resolve`).
         beta: failure offset of f_MU, kg (default
             :data:`~tnmjx.evaluate.objective.BETA_DEFAULT`); it does not
             enter the key: stored outcomes are independent of it.
@@ -382,6 +384,8 @@ def evaluate(
     config = EvaluateConfig() if config is None else config
     if not isinstance(config, EvaluateConfig):
         raise DesignError("config", f"expected an EvaluateConfig, got {type(config).__name__}")
+    # the coordinator fixes the engine, so every worker runs the engine the keys name
+    config = dataclasses.replace(config, sim=keys_mod.resolve(config.sim))
     scenario = reference_scenario() if scenario is None else scenario
     if not isinstance(scenario, Scenario):
         raise DesignError("scenario", f"expected a Scenario, got {type(scenario).__name__}")

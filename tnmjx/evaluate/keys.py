@@ -5,7 +5,7 @@ An evaluation is identified by the sha256 of a canonical JSON text of
 - the design: :meth:`Design.to_dict` (floats written by ``repr``, which
   round-trips a float64 exactly; -0.0 is written as 0.0);
 - the scenario: :meth:`Scenario.to_dict`;
-- the settings: the simulator's engine, ``dataclasses.asdict`` of the
+- the settings: the simulator's engine (``"auto"`` resolved to the engine it picks here), ``dataclasses.asdict`` of the
   mission and model configs, :meth:`Fidelity.to_dict`, and a model version
   (tnmjx's and MuJoCo's versions).  Settings that cannot change an outcome
   (C-engine threads, trajectory frame rate) are left out.
@@ -53,8 +53,19 @@ def canonical_json(obj) -> str:
     return json.dumps(_clean(obj), sort_keys=True, separators=(",", ":"), allow_nan=True)
 
 
+def resolve(sim_config):
+    """The config with ``engine="auto"`` replaced by the engine it picks on this machine.
+
+    Keys name the engine that really runs: an ``"auto"`` config gives the C
+    engine's outcomes on a CPU and MJX's on a GPU, which must not share a key.
+    """
+    resolved = getattr(sim_config, "resolved", None)
+    return sim_config if resolved is None else resolved()
+
+
 def settings_dict(sim_config) -> dict:
-    """What of a :class:`~tnmjx.sim.SimConfig` decides an outcome, plus the model version."""
+    """What of a :class:`~tnmjx.sim.SimConfig` decides an outcome, plus the model version (engine resolved)."""
+    sim_config = resolve(sim_config)
     return {
         "engine": sim_config.engine,
         "mission": dataclasses.asdict(sim_config.mission),

@@ -13,8 +13,11 @@ Schema (format ``tnmjx-evaluations``, version :data:`SCHEMA_VERSION`):
   :data:`OUTCOME_COLUMNS`, and timings (the design's share of its batch's
   wall time, the batch id, the commit time).
 
-Every batch is written in one transaction (``BEGIN IMMEDIATE`` ... ``COMMIT``)
-with ``synchronous = FULL``: a crash leaves whole batches or nothing.  Only one
+Every batch is written in one transaction (``BEGIN IMMEDIATE`` ... ``COMMIT``):
+a crash leaves whole batches or nothing.  ``synchronous = NORMAL`` (the
+default) makes a committed batch survive the writing process being killed,
+and the file consistent after a power loss, which may lose the last commits
+(``synchronous="FULL"`` keeps those too, at one fsync per batch).  Only one
 process (the coordinator) writes; readers may open the file at any time.
 SQLite stores NaN as NULL; reads turn NULL back into NaN.
 """
@@ -99,15 +102,19 @@ class Store:
     Args:
         path: file path (created with its tables when missing), or ``":memory:"``.
         readonly: open an existing store for reading only.
+        synchronous: SQLite's ``synchronous`` setting, ``"NORMAL"`` or ``"FULL"`` (see the module doc).
 
     Raises:
         DesignError: field ``store``, when the path cannot be opened or holds
             something other than a tnmjx store.
     """
 
-    def __init__(self, path: str | Path = MEMORY, *, readonly: bool = False):
+    def __init__(self, path: str | Path = MEMORY, *, readonly: bool = False, synchronous: str = "NORMAL"):
+        if synchronous not in ("NORMAL", "FULL"):
+            raise DesignError("synchronous", f"unknown setting {synchronous!r}", "'NORMAL' or 'FULL'")
         self.path = str(path)
         self.readonly = readonly
+        self.synchronous = synchronous
         self._conn = self._open()
 
     # -- opening ---------------------------------------------------------------
@@ -129,7 +136,7 @@ class Store:
             tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
             if not self.readonly and self.path != MEMORY:
                 conn.execute("PRAGMA journal_mode = WAL")
-                conn.execute("PRAGMA synchronous = FULL")
+                conn.execute(f"PRAGMA synchronous = {self.synchronous}")
         except sqlite3.Error as exc:
             raise DesignError("store", f"cannot open {self.path!r} as a SQLite store: {exc}", _ALLOWED_PATH) from None
         try:
