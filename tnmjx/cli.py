@@ -5,6 +5,10 @@ Subcommands:
     main     the default job run by ``make run``
     design   print a design (``baseline`` or a JSON file) as a table
     simulate simulate the capture mission of a design and print the outcome
+    sample   write N designs to CSV (Sobol, Latin hypercube, random or grid)
+    evaluate evaluate a CSV of designs into a store (cached, resumable)
+    store    export or describe an evaluation store
+    train    train the GNN-NavCo recommender on a subgraph data set
 """
 
 from __future__ import annotations
@@ -131,6 +135,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--t-end", type=float, default=None, help="end the mission early (s)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_simulate)
+
+    from tnmjx.evaluate.cli import add_commands as add_evaluate_commands
+    from tnmjx.recommend.cli import add_commands as add_recommend_commands
+
+    add_evaluate_commands(sub)
+    add_recommend_commands(sub)
 
     p = sub.add_parser("main", help="the default job (make run)")
     p.add_argument("--out", default="models")
