@@ -144,7 +144,7 @@ def add_commands(subparsers) -> None:
     p.add_argument("designs", help="CSV of designs (as `tnmjx sample` writes)")
     p.add_argument("--store", default=DEFAULT_STORE, help=f"SQLite store (default: {DEFAULT_STORE})")
     p.add_argument("--config", default=None, help="TOML with [mission] and [fidelity] tables")
-    p.add_argument("--fidelity", choices=("production", "reference"), default="production")
+    p.add_argument("--fidelity", choices=("production", "reference"), default="reference")
     p.add_argument("--engine", choices=("auto", "mujoco", "mjx"), default="auto",
                    help="simulator engine (default auto: the C engine on a CPU, MJX on a GPU)")
     p.add_argument("--t-end", type=float, default=None, help="shortened mission ending at this time, s")

@@ -51,16 +51,18 @@ from tnmjx.evaluate import keys as keys_mod
 from tnmjx.evaluate.objective import BETA_DEFAULT, ObjectiveConfig, objective, violation
 from tnmjx.evaluate.store import OUTCOME_NAMES, Store, input_columns, outcome_records
 from tnmjx.model.config import ModelConfig
-from tnmjx.model.fields import ShapeModel, build_shape, design_model
-from tnmjx.sim import PRODUCTION, SimConfig
-from tnmjx.sim.mission import stable_timestep
+from tnmjx.model.fields import ShapeModel, build_shape
+from tnmjx.sim import SimConfig
+from tnmjx.sim.mission import design_steps as sim_design_steps
 
 #: simulate_fn(shape_model, designs, scenario, sim_config) -> Outcomes, e.g. :func:`tnmjx.sim.simulate`.
 SimulateFn = Callable[..., object]
 
 
 def _default_sim() -> SimConfig:
-    return SimConfig(fidelity=PRODUCTION)
+    # The simulator's default (REFERENCE fidelity): PRODUCTION has not passed the fidelity contract
+    # (benchmarks/results/fidelity.md), so it is used only when asked for.
+    return SimConfig()
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -68,8 +70,8 @@ class EvaluateConfig:
     """How evaluations are run.
 
     Attributes:
-        sim: the simulator settings (default: the simulator's default
-            engine, PRODUCTION fidelity, the full mission).  They enter every
+        sim: the simulator settings (default: the simulator's defaults:
+            engine "auto", REFERENCE fidelity, the full mission).  They enter every
             evaluation's key; an ``"auto"`` engine is resolved by the
             coordinating process (:func:`tnmjx.evaluate.keys.resolve`).
         beta: failure offset of f_MU, kg (default
@@ -139,18 +141,8 @@ class ShapeModelCache:
 # planning
 # ---------------------------------------------------------------------------
 def design_steps(shape_model: ShapeModel, design: Design, scenario: Scenario, sim: SimConfig) -> int:
-    """Physics steps per control period of ``design`` alone: the simulator's own rule (tnmjx.sim.mission).
-
-    n_sub = max(1, ceil(dt_control / dt - 1e-9)) with dt the fidelity's fixed
-    step, or dt_safety x the design's stability bound at the fidelity's stiffness.
-    """
-    fid, dt_control = sim.fidelity, sim.mission.timeline.dt_control
-    if fid.timestep is not None:
-        dt = fid.timestep
-    else:
-        model, _ = design_model(shape_model, design, scenario)
-        dt = fid.dt_safety * stable_timestep(model, shape_model.index, fid.stiffness_scale)
-    return max(1, math.ceil(dt_control / dt - 1e-9))
+    """Physics steps per control period of ``design`` alone: :func:`tnmjx.sim.mission.design_steps`."""
+    return sim_design_steps(shape_model, design, scenario, sim.fidelity, sim.mission)
 
 
 def mission_bytes(shape_model: ShapeModel, n_sub: int, sim: SimConfig) -> int:
@@ -364,7 +356,7 @@ def evaluate(
     Args:
         designs: B designs (or their ``to_dict()``), duplicates allowed.
         scenario: the debris scenario (default: the reference scenario).
-        config: an :class:`EvaluateConfig` (default: production fidelity, full mission, local).
+        config: an :class:`EvaluateConfig` (default: reference fidelity, full mission, local).
         store: a :class:`Store`, a path to one (created when missing), or
             None for an in-memory store that lives for this call.
         simulate_fn: the simulator, ``(shape_model, designs, scenario, sim_config) -> Outcomes``
