@@ -2,11 +2,13 @@
 
 For N_k = 9, 11 and 13 (the baseline's continuous variables on each shape):
 
-* baseline: the plain real-stiffness model (REFERENCE fidelity) on one thread, batch 1;
+* baseline: the plain real-stiffness model (REFERENCE fidelity: real stiffness at 0.9 x the
+  stability bound) on one thread, batch 1; and the same model at the fixed step the first
+  prototype found stable (4e-4 s, 3e-4 s for N_k = 13);
 * production fidelity on the C engine, batch 1 and batch 32 (all cores);
 * production fidelity on the C engine, batch 1 on one thread (same threads as the baseline);
 * MJX, batch 1 and 8, on a shortened mission (``--mjx-t-end``, default 0.5 s),
-  scaled to 35 s (compile time reported separately);
+  scaled to 35 s (compile time reported separately), for ``--mjx-nk`` (default 11);
 * peak resident memory of a batch of 100 production missions (shortened, ``--mem-t-end``).
 
 Medians of ``--repeat`` runs; ratios against the baseline measured in the same run.
@@ -29,7 +31,7 @@ import numpy as np
 
 from tnmjx.design import SHAPES, baseline, combination_index, reference_scenario
 from tnmjx.model import build_shape
-from tnmjx.sim import PRODUCTION, REFERENCE, MissionConfig, SimConfig, simulate
+from tnmjx.sim import PRODUCTION, REFERENCE, Fidelity, MissionConfig, SimConfig, simulate
 
 OUT = Path(__file__).resolve().parent / "results"
 SHAPE_BY_NK = {9: SHAPES[2], 11: SHAPES[6], 13: SHAPES[11]}
@@ -83,11 +85,12 @@ def peak_memory_batch(n: int, t_end: float) -> float:
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true", help="batch 8 instead of 32, N_k = 11 for MJX only")
+    ap.add_argument("--quick", action="store_true", help="batch 8 instead of 32")
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--mjx-t-end", type=float, default=0.5)
     ap.add_argument("--mem-t-end", type=float, default=2.0)
     ap.add_argument("--no-mjx", action="store_true")
+    ap.add_argument("--mjx-nk", type=int, nargs="*", default=[11], help="net sizes timed on MJX (compiles are slow)")
     args = ap.parse_args()
     big = 8 if args.quick else 32
     rows = {}
@@ -99,16 +102,24 @@ def main():
         r["production_timestep"] = prod.timestep
         r["production_batch1_s"], _ = per_mission(n_k, 1, PRODUCTION, repeat=args.repeat)
         r[f"production_batch{big}_s"], _ = per_mission(n_k, big, PRODUCTION, repeat=args.repeat)
+        # the plain model as first prototyped: real stiffness at the largest step seen stable there
+        plain_dt = 3e-4 if n_k == 13 else 4e-4
+        r["plain_fixed_step_1thread_s"], plain = per_mission(
+            n_k, 1, Fidelity(name="plain", timestep=plain_dt), nthread=1, repeat=args.repeat)
+        r["plain_fixed_step"] = plain_dt
+        r["plain_fixed_step_failure"] = str(plain.failure[0])
         base = r["baseline_reference_1thread_s"]
         r["speedup_1thread"] = base / r["production_1thread_s"]
         r[f"speedup_batch{big}_all_cores"] = base / r[f"production_batch{big}_s"]
-        if not args.no_mjx and (not args.quick or n_k == 11):
+        r["speedup_1thread_vs_plain_fixed_step"] = r["plain_fixed_step_1thread_s"] / r["production_1thread_s"]
+        if not args.no_mjx and n_k in args.mjx_nk:
             for b in (1, 8):
                 t, tc, _ = mjx_per_mission(n_k, b, args.mjx_t_end)
                 r[f"mjx_batch{b}_s"] = t
                 r[f"mjx_batch{b}_first_call_s"] = tc
         rows[f"N_k={n_k}"] = r
-        print(f"N_k={n_k}: " + ", ".join(f"{k} {v:.4g}" for k, v in r.items()), flush=True)
+        print(f"N_k={n_k}: " + ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
+                                         for k, v in r.items()), flush=True)
     mem = peak_memory_batch(100, args.mem_t_end)
     result = {
         "machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0]},
