@@ -29,7 +29,9 @@ from tnmjx.sim import Fidelity, SimConfig, simulate
 
 OUT = Path(__file__).resolve().parent / "results"
 CANDIDATES = {
+    "k/10, stable dt": Fidelity(name="k10_stable", stiffness_scale=0.1),
     "k/10, dt 1e-3": Fidelity(name="k10_dt1e-3", stiffness_scale=0.1, timestep=1e-3),
+    "k/4, stable dt": Fidelity(name="k4_stable", stiffness_scale=0.25),
 }
 
 
@@ -74,13 +76,29 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=50)
     ap.add_argument("--halve", type=int, default=8, help="designs re-run at half the reference step")
+    ap.add_argument("--reuse-reference", action="store_true",
+                    help="take the reference runs from a stored fidelity.json of the same validation set")
     args = ap.parse_args()
     designs = validation_set(args.n)
     print(f"validation set: {len(designs)} designs")
-    ref = run(designs, Fidelity(name="reference"))
+    previous = OUT / "fidelity.json"
+    old = json.loads(previous.read_text()) if previous.exists() and args.reuse_reference else None
+    if old is not None and old["designs"] == [d.to_dict() for d in designs]:
+        print("reusing the stored reference runs of", previous)
+        ref = old["reference"]
+    else:
+        old = None
+        ref = run(designs, Fidelity(name="reference"))
     result = {"designs": [d.to_dict() for d in designs], "reference": ref, "candidates": {}}
+    if old is not None:
+        # keep the stored candidates that this run does not redo
+        result["candidates"] = {k: v for k, v in old.get("candidates", {}).items() if k not in CANDIDATES}
+    old_candidates = dict((old or {}).get("candidates", {}))
     half = []
-    if args.halve:
+    if old is not None and "reference_half_dt" in old:
+        result["reference_half_dt"] = old["reference_half_dt"]
+        half = old["reference_half_dt"]["comparison"]
+    elif args.halve:
         sub = designs[: args.halve]
         half_rows = []
         for d, r in zip(sub, ref, strict=False):
@@ -91,7 +109,12 @@ def main():
                          "cqi_abs": h["cqi"] - r["cqi"], "failure_same": h["failure"] == r["failure"]})
         result["reference_half_dt"] = {"rows": half_rows, "comparison": half}
     for label, fid in CANDIDATES.items():
-        rows = run(designs, fid)
+        stored = old_candidates.get(label)
+        if stored is not None and stored["fidelity"] == fid.to_dict():
+            print("reusing the stored runs of", label)
+            rows = stored["rows"]
+        else:
+            rows = run(designs, fid)
         cmp = [compare(r, p) for r, p in zip(ref, rows, strict=True)]
         valid = [c for c, r in zip(cmp, ref, strict=True) if r["failure"] == "none"]
         summary = {
@@ -104,6 +127,11 @@ def main():
         }
         result["candidates"][label] = {"fidelity": fid.to_dict(), "rows": rows, "comparison": cmp, "summary": summary}
         print(label, json.dumps(summary, indent=1))
+        write(result, designs, half)
+
+
+def write(result, designs, half):
+    """Write the JSON and the Markdown table (after every candidate, so a long run keeps its results)."""
     OUT.mkdir(exist_ok=True)
     (OUT / "fidelity.json").write_text(json.dumps(result, indent=1, default=str))
     lines = ["# Fidelity contract", "", f"{len(designs)} designs; reference: real stiffness, stable step.", ""]
@@ -121,7 +149,7 @@ def main():
     lines += ["", "| # | shape | ref success | ref fuel | ref CQI | ref failure | " + " | ".join(
         f"{k} success / fuel / CQI / failure" for k in result["candidates"]) + " |",
         "|---|---|---|---|---|---|" + "---|" * len(result["candidates"])]
-    for i, (d, r) in enumerate(zip(designs, ref, strict=True)):
+    for i, (d, r) in enumerate(zip(designs, result["reference"], strict=True)):
         cells = []
         for c in result["candidates"].values():
             p = c["rows"][i]
