@@ -186,9 +186,22 @@ def stable_timestep(model, index, stiffness_scale: float = 1.0, closing_floor: f
     return float(np.min(np.sqrt(2.0 * model.body_mass[bodies] / ksum[bodies])))
 
 
-def steps_per_period(dt: float, dt_control: float) -> int:
-    """Physics steps per control period for a step of at most ``dt``."""
-    return max(1, math.ceil(dt_control / dt - 1e-9))
+def steps_per_period(dt: float, dt_control: float, ladder: bool = True) -> int:
+    """Physics steps per control period for a step of at most ``dt``.
+
+    With ``ladder`` (automatic steps) the count is rounded up to the ladder round(2^(k/4)), k = 0, 1, ... (at
+    most 19 % more steps than needed): designs whose stability bounds differ
+    a little then share a step, so a batch of random designs of one shape
+    falls into a few groups that step together (``mujoco.rollout`` spreads a
+    group over the cores; a group of one uses one core).
+    """
+    need = max(1, math.ceil(dt_control / dt - 1e-9))
+    if not ladder:
+        return need
+    k = max(0, math.floor(4 * math.log2(need)) - 1)
+    while round(2 ** (k / 4)) < need:
+        k += 1
+    return int(round(2 ** (k / 4)))
 
 
 def design_steps(shape_model: ShapeModel, design: Design, scenario: Scenario, fidelity: Fidelity,
@@ -200,7 +213,7 @@ def design_steps(shape_model: ShapeModel, design: Design, scenario: Scenario, fi
     a batch by this number.
     """
     if fidelity.timestep is not None:
-        return steps_per_period(fidelity.timestep, mission.timeline.dt_control)
+        return steps_per_period(fidelity.timestep, mission.timeline.dt_control, ladder=False)
     m, _ = design_model(shape_model, design, scenario)
     dt = fidelity.dt_safety * stable_timestep(m, shape_model.index, fidelity.stiffness_scale)
     return steps_per_period(dt, mission.timeline.dt_control)
@@ -235,7 +248,7 @@ def prepare_models(
         )
     else:
         dt = fidelity.timestep
-    n_sub = steps_per_period(dt, dt_control)
+    n_sub = steps_per_period(dt, dt_control, ladder=fidelity.timestep is None)
     dt = dt_control / n_sub
     s, sq = fidelity.stiffness_scale, math.sqrt(fidelity.stiffness_scale)
     for m, p in zip(models, params, strict=True):
