@@ -80,3 +80,19 @@ def test_model_config_from_toml(tmp_path):
     path.write_text("[model]\nknot_radius_ratio = 0.3\ndebris_geom = 'capsule'\n")
     cfg = ModelConfig.from_toml(path)
     assert cfg.knot_radius_ratio == 0.3 and cfg.debris_geom == "capsule"
+
+
+def test_debris_inertia_and_gravity_are_configurable():
+    from tnmjx.errors import DesignError
+    from tnmjx.model import names
+
+    cfg = ModelConfig(debris_inertia=(1e5, 1e5, 2e4), gravity=(0.0, 0.0, -1e-3))
+    m = mujoco.MjModel.from_xml_string(mjcf(baseline(), None, cfg))
+    b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, names.DEBRIS)
+    np.testing.assert_allclose(m.body_inertia[b], [1e5, 1e5, 2e4])
+    np.testing.assert_allclose(m.opt.gravity, [0.0, 0.0, -1e-3])
+    np.testing.assert_allclose(mujoco.MjModel.from_xml_string(mjcf(baseline())).opt.gravity, 0.0)
+    with pytest.raises(DesignError, match="debris_inertia"):
+        ModelConfig(debris_inertia=(1.0, -1.0, 1.0))
+    with pytest.raises(DesignError, match="gravity"):
+        ModelConfig(gravity=(0.0, float("nan"), 0.0))

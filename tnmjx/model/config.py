@@ -28,9 +28,11 @@ class ModelConfig:
             collides spheres with it exactly) or ``"capsule"`` (same radius
             and overall length 11 m, so a cylinder of 7.1 m between two
             hemispheres; for engines whose sphere-cylinder collision is not
-            exact) **[choice]**.  The inertia is that of the solid cylinder
-            in either case **[choice]**; the CQI uses the study's V_D and S_D
+            exact) **[choice]**.  The CQI uses the study's V_D and S_D
             (tnmjx.sim), not the collision shape's.
+        debris_inertia: principal moments (Ixx, Iyy, Izz), kg m^2, or None
+            for a solid cylinder of the stated mass and size, whatever the
+            collision shape **[choice: None]**.
 
     Chaser and main tether:
         chaser_mass: 1600 kg cube of side ``chaser_side`` = 1.5 m.
@@ -73,6 +75,10 @@ class ModelConfig:
         thread_force_cap: magnitude cap of the tension-only actuator force,
             N (a numerical cap far above any limit).
 
+    Environment:
+        gravity: (3,) m/s^2; zero: gravity and orbital relative dynamics
+            are neglected over the 35-s mission **[choice]**.
+
     Numerics:
         timestep: physics step, s.  Reference fidelity needs
             dt <= 0.9 sqrt(m_knot / k) (the simulator checks it).
@@ -83,6 +89,7 @@ class ModelConfig:
     debris_radius: float = 1.95
     debris_length: float = 11.0
     debris_geom: str = "cylinder"
+    debris_inertia: tuple[float, float, float] | None = None
     chaser_mass: float = 1600.0
     chaser_side: float = 1.5
     chaser_height: float = 2.0
@@ -98,6 +105,7 @@ class ModelConfig:
     solref: tuple[float, float] = (0.002, 1.0)
     solimp: tuple[float, float, float, float, float] = (0.95, 0.99, 0.001, 0.5, 2.0)
     thread_force_cap: float = 1.0e9
+    gravity: tuple[float, float, float] = (0.0, 0.0, 0.0)
     timestep: float = 4.0e-4
     integrator: str = "Euler"
 
@@ -129,6 +137,15 @@ class ModelConfig:
             raise DesignError(
                 "integrator", f"unknown integrator {self.integrator!r}", "Euler, RK4, implicit, implicitfast"
             )
+        if self.debris_inertia is not None:
+            inertia = tuple(float(v) for v in self.debris_inertia)
+            if len(inertia) != 3 or not all(math.isfinite(v) and v > 0 for v in inertia):
+                raise DesignError("debris_inertia", f"{self.debris_inertia!r}", "3 finite positive moments, kg m^2")
+            object.__setattr__(self, "debris_inertia", inertia)
+        gravity = tuple(float(v) for v in self.gravity)
+        if len(gravity) != 3 or not all(math.isfinite(v) for v in gravity):
+            raise DesignError("gravity", f"{self.gravity!r}", "3 finite values, m/s^2")
+        object.__setattr__(self, "gravity", gravity)
         object.__setattr__(self, "solref", tuple(float(v) for v in self.solref))
         object.__setattr__(self, "solimp", tuple(float(v) for v in self.solimp))
         if len(self.solref) != 2:

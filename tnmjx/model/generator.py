@@ -92,7 +92,7 @@ def mjcf_from_params(p: DesignParams, config: ModelConfig) -> str:
     root = ET.Element("mujoco", model=f"tnmjx_{p.shape.name}")
     ET.SubElement(root, "compiler", angle="radian", inertiafromgeom="false", autolimits="true")
     ET.SubElement(
-        root, "option", timestep=_f(config.timestep), integrator=config.integrator, gravity="0 0 0"
+        root, "option", timestep=_f(config.timestep), integrator=config.integrator, gravity=_f(config.gravity)
     )
     visual = ET.SubElement(root, "visual")
     ET.SubElement(visual, "global", offwidth="1280", offheight="720")
@@ -109,14 +109,12 @@ def mjcf_from_params(p: DesignParams, config: ModelConfig) -> str:
     friction = _f(config.friction, 0.005, 0.0001)
     contact = dict(friction=friction, condim=str(config.condim), solref=_f(config.solref), solimp=_f(config.solimp))
 
-    # Debris: solid-cylinder inertia whatever the collision shape.
+    # Debris: solid-cylinder inertia whatever the collision shape, unless the config gives one.
     m, r, L = config.debris_mass, config.debris_radius, config.debris_length
     debris = ET.SubElement(world, "body", name=names.DEBRIS, pos=_f(p.debris_pos), quat=_f(p.debris_quat))
     ET.SubElement(debris, "freejoint", name=names.DEBRIS + "_free")
-    ET.SubElement(
-        debris, "inertial", pos="0 0 0", mass=_f(m),
-        diaginertia=_f(m * (3 * r**2 + L**2) / 12, m * (3 * r**2 + L**2) / 12, m * r**2 / 2),
-    )
+    inertia = config.debris_inertia or (m * (3 * r**2 + L**2) / 12, m * (3 * r**2 + L**2) / 12, m * r**2 / 2)
+    ET.SubElement(debris, "inertial", pos="0 0 0", mass=_f(m), diaginertia=_f(inertia))
     if config.debris_geom == "cylinder":
         size = _f(r, L / 2)
     else:
