@@ -11,7 +11,6 @@ handler returns an exit code and raises :class:`~tnmjx.errors.TnmjxError`
 
 from __future__ import annotations
 
-import argparse
 import csv
 
 from tnmjx.errors import DesignError
@@ -179,28 +178,4 @@ def add_commands(subparsers) -> None:
     q = sub.add_parser("info", help="counts, timings and integrity of a store")
     q.add_argument("--store", default=DEFAULT_STORE, help=f"SQLite store (default: {DEFAULT_STORE})")
     q.set_defaults(func=_cmd_store_info)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """A parser with only these subcommands (for tests and ``python -m tnmjx.evaluate.cli``)."""
-    parser = argparse.ArgumentParser(prog="tnmjx")
-    add_commands(parser.add_subparsers(dest="command", required=True))
-    return parser
-
-
-def main(argv=None) -> int:
-    import sys
-
-    from tnmjx.errors import TnmjxError
-
-    args = build_parser().parse_args(argv)
-    try:
-        return args.func(args)
-    except TnmjxError as exc:
-        print(f"tnmjx: error: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
 
