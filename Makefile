@@ -18,7 +18,7 @@ test-slow: setup
 	MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa $(PY) -m pytest -q -m slow
 
 lint: setup
-	$(VENV)/bin/ruff check tnmjx tests benchmarks
+	$(VENV)/bin/ruff check tnmjx studies tests benchmarks
 
 models: setup
 	$(PY) -m tnmjx.cli models

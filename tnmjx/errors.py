@@ -27,3 +27,13 @@ class DesignError(TnmjxError, ValueError):
         if allowed is not None:
             text += f" (allowed: {allowed})"
         super().__init__(text)
+
+
+class BudgetExhausted(TnmjxError):
+    """A wall-clock budget ran out.
+
+    Raised between units of work (an evaluator's batch, an optimizer's
+    iteration) once the budget's deadline has passed; everything finished so
+    far is already saved (the evaluation store, the optimizer checkpoint), so
+    running the same command again resumes where it stopped.
+    """

@@ -239,3 +239,21 @@ def test_refine_respects_bounds():
 
 def test_catalogue_size_matches():
     assert tethernet_integer_encoding(AnalyticEvaluator()).space.upper[17] == catalogue.N_COMBINATIONS
+
+
+def test_stop_callable_ends_run_between_iterations_and_resume_continues(tmp_path):
+    prob = mixed_sphere()
+    params = MDPSOParams(pop_size=10, max_iter=12, stall_iters=0)
+    full = minimize(prob, params, seed=2, progress=False)
+    asked = []
+
+    def stop() -> bool:  # spent once 5 iterations are done
+        asked.append(1)
+        return len(asked) > 5
+
+    part = minimize(prob, params, seed=2, progress=False, checkpoint=tmp_path / "b.npz", stop=stop)
+    assert part.stop_reason == "budget" and part.n_iter == 5 and len(part.history) == 5
+    assert load_checkpoint(tmp_path / "b.npz").state.iteration == 5
+    resumed = resume(tmp_path / "b.npz", prob, progress=False, stop=lambda: False)
+    assert resumed.stop_reason == "max_iter"
+    assert [h.key() for h in resumed.history] == [h.key() for h in full.history]

@@ -46,7 +46,7 @@ import mujoco
 import numpy as np
 
 from tnmjx.design import Design, NetShape, Scenario, reference_scenario
-from tnmjx.errors import DesignError, TnmjxError
+from tnmjx.errors import BudgetExhausted, DesignError, TnmjxError
 from tnmjx.evaluate import keys as keys_mod
 from tnmjx.evaluate.objective import BETA_DEFAULT, ObjectiveConfig, objective, violation
 from tnmjx.evaluate.store import OUTCOME_NAMES, Store, input_columns, outcome_records
@@ -350,6 +350,7 @@ def evaluate(
     simulate_fn: SimulateFn | None = None,
     cache: ShapeModelCache | None = None,
     backend=None,
+    stop: Callable[[], bool] | None = None,
 ) -> Results:
     """Evaluate B designs in one scenario; see the module doc.
 
@@ -365,6 +366,10 @@ def evaluate(
         backend: an open :class:`~tnmjx.evaluate.dask_backend.DaskBackend` to
             reuse; by default one is opened for the call when ``config`` asks
             for more workers or a scheduler.
+        stop: optional callable asked after every committed batch (a
+            wall-clock budget); when it returns True the call raises
+            :class:`~tnmjx.errors.BudgetExhausted` with every finished batch
+            already in the store.
 
     Returns:
         :class:`Results` in the order of ``designs``.
@@ -372,6 +377,7 @@ def evaluate(
     Raises:
         DesignError: naming the offending design index and field, before
             anything is simulated or written.
+        BudgetExhausted: ``stop`` said so before the last batch was done.
     """
     config = EvaluateConfig() if config is None else config
     if not isinstance(config, EvaluateConfig):
@@ -385,13 +391,13 @@ def evaluate(
     cache = ShapeModelCache() if cache is None else cache
     st, owned = open_store(store)
     try:
-        return _evaluate(designs, scenario, config, st, simulate_fn, cache, backend)
+        return _evaluate(designs, scenario, config, st, simulate_fn, cache, backend, stop)
     finally:
         if owned:
             st.close()
 
 
-def _evaluate(designs, scenario, config, st: Store, simulate_fn, cache, backend) -> Results:
+def _evaluate(designs, scenario, config, st: Store, simulate_fn, cache, backend, stop=None) -> Results:
     settings = keys_mod.settings_json(config.sim)
     settings_key = keys_mod.digest(settings)
     scen_text = keys_mod.scenario_json(scenario)
@@ -406,13 +412,13 @@ def _evaluate(designs, scenario, config, st: Store, simulate_fn, cache, backend)
     todo = list(first.values())  # input positions of the distinct designs still to simulate
     if todo:
         _simulate(todo, designs, texts, keys, scen_text, scenario, config, st, settings, settings_key,
-                  simulate_fn, cache, backend, n_cached=int(cached.sum()))
+                  simulate_fn, cache, backend, n_cached=int(cached.sum()), stop=stop)
         found.update(st.get(first))
     return _results(keys, found, cached, len(todo), config.objective)
 
 
 def _simulate(todo, designs, texts, keys, scen_text, scenario, config, st, settings, settings_key, simulate_fn,
-              cache, backend, n_cached):
+              cache, backend, n_cached, stop=None):
     from tqdm.auto import tqdm
 
     todo_designs = [designs[i] for i in todo]
@@ -436,6 +442,9 @@ def _simulate(todo, designs, texts, keys, scen_text, scenario, config, st, setti
         done += len(rows)
         bar.update(len(rows))
         bar.set_postfix({"missions/s": f"{done / max(time.perf_counter() - t0, 1e-9):.2f}", "cached": n_cached})
+        if stop is not None and done < len(todo) and stop():
+            raise BudgetExhausted(f"budget spent after {done} of {len(todo)} missions of this call; "
+                                  "the finished ones are stored")
 
     try:
         if config.distributed or backend is not None:
@@ -468,14 +477,17 @@ class CaptureEvaluator:
         config: an :class:`EvaluateConfig`.
         store: a :class:`Store` or a path (default: in memory).
         simulate_fn: see :func:`evaluate`.
+        stop: see :func:`evaluate` (a wall-clock budget).
     """
 
     def __init__(self, scenario: Scenario | None = None, config: EvaluateConfig | None = None,
-                 store: Store | str | Path | None = None, simulate_fn: SimulateFn | None = None):
+                 store: Store | str | Path | None = None, simulate_fn: SimulateFn | None = None,
+                 stop: Callable[[], bool] | None = None):
         self.scenario = reference_scenario() if scenario is None else scenario
         self.config = EvaluateConfig() if config is None else config
         self.store, self._owned = open_store(store)
         self.simulate_fn = simulate_fn
+        self.stop = stop
         self.cache = ShapeModelCache()
         self._backend = None
         self.last: Results | None = None
@@ -487,7 +499,8 @@ class CaptureEvaluator:
 
             self._backend = DaskBackend(self.config).__enter__()
         self.last = evaluate(list(designs), self.scenario, config=self.config, store=self.store,
-                             simulate_fn=self.simulate_fn, cache=self.cache, backend=self._backend)
+                             simulate_fn=self.simulate_fn, cache=self.cache, backend=self._backend,
+                             stop=self.stop)
         return self.last.objective.copy(), self.last.violation.copy()
 
     def close(self) -> None:

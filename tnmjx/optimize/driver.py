@@ -10,6 +10,7 @@ per-iteration generator is derived from (seed, iteration)).
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +29,8 @@ class Result:
         x: (N_v,) best position found; f, v: its objective and violation; label: its carried label.
         feasible: v == 0.
         n_iter: iterations done; n_evals: evaluations done.
-        stop_reason: ``"max_iter"``, ``"stall_feasible"`` or ``"stall_infeasible"``.
+        stop_reason: ``"max_iter"``, ``"stall_feasible"``, ``"stall_infeasible"``, or ``"budget"``
+            when a ``stop`` callable ended the run early (continue it with :func:`resume`).
         history: one record per iteration.
         state: the final optimizer state.
         params: the hyper-parameters used.
@@ -64,6 +66,7 @@ def minimize(
     max_iter: int | None = None,
     checkpoint: str | Path | None = None,
     progress: bool = True,
+    stop: Callable[[], bool] | None = None,
 ) -> Result:
     """Minimise ``problem`` with MDPSO from a seeded initial population.
 
@@ -74,6 +77,9 @@ def minimize(
         max_iter: overrides ``params.max_iter``.
         checkpoint: file written atomically after every iteration (see :mod:`tnmjx.optimize.checkpoint`).
         progress: show a tqdm progress bar.
+        stop: optional callable asked before every iteration (a wall-clock
+            budget); when it returns True the run ends with ``stop_reason``
+            ``"budget"`` and can be continued by :func:`resume`.
     """
     params = default_params(problem) if params is None else params
     if max_iter is not None:
@@ -81,7 +87,7 @@ def minimize(
     opt = MDPSO(problem.space, problem.constrained)
     x0, labels0 = problem.initial(params.pop_size, seed, params.sampler)
     state = opt.init(seed, params, x0=x0, labels=labels0)
-    return _run(opt, problem, state, params, checkpoint, progress)
+    return _run(opt, problem, state, params, checkpoint, progress, stop)
 
 
 def resume(
@@ -91,6 +97,7 @@ def resume(
     max_iter: int | None = None,
     checkpoint: str | Path | None = None,
     progress: bool = True,
+    stop: Callable[[], bool] | None = None,
 ) -> Result:
     """Continue a run from its checkpoint.
 
@@ -100,6 +107,7 @@ def resume(
         max_iter: optionally a new iteration budget.
         checkpoint: where to keep writing checkpoints (default: ``path``).
         progress: show a tqdm progress bar.
+        stop: see :func:`minimize`.
 
     Raises:
         DesignError: the checkpoint belongs to a different problem or space.
@@ -111,17 +119,22 @@ def resume(
         raise DesignError("checkpoint", f"written for problem {ckpt.problem!r}, not {problem.name!r}")
     params = ckpt.params if max_iter is None else ckpt.params.replace(max_iter=max_iter)
     opt = MDPSO(problem.space, problem.constrained)
-    return _run(opt, problem, ckpt.state, params, path if checkpoint is None else checkpoint, progress)
+    return _run(opt, problem, ckpt.state, params, path if checkpoint is None else checkpoint, progress, stop)
 
 
-def _run(opt: MDPSO, problem: Problem, state: MDPSOState, params: MDPSOParams, checkpoint, progress: bool) -> Result:
+def _run(opt: MDPSO, problem: Problem, state: MDPSOState, params: MDPSOParams, checkpoint, progress: bool,
+         stop=None) -> Result:
     bar = None
+    budget_spent = False
     if progress:
         from tqdm.auto import tqdm
 
         bar = tqdm(total=params.max_iter, initial=state.iteration, desc=f"MDPSO {problem.name}", unit="it")
     try:
         while opt.stop_reason(state, params) is None:
+            if stop is not None and stop():
+                budget_spent = True
+                break
             x, state = opt.ask(state, params)
             it = state.iteration + 1
             ev = problem.evaluate(x, np.array(state.labels), evaluation_rng(state.seed, it), it)
@@ -139,5 +152,6 @@ def _run(opt: MDPSO, problem: Problem, state: MDPSOState, params: MDPSOParams, c
     return Result(
         x=np.array(state.gbest_x), f=state.gbest_f, v=state.gbest_v, label=state.gbest_label,
         feasible=state.gbest_v == 0.0, n_iter=state.iteration, n_evals=state.n_evals,
-        stop_reason=opt.stop_reason(state, params) or "", history=state.history, state=state, params=params,
+        stop_reason="budget" if budget_spent else (opt.stop_reason(state, params) or ""),
+        history=state.history, state=state, params=params,
     )

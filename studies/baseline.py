@@ -1,0 +1,117 @@
+"""Baseline capture: the study's baseline design (SPEC section 6) in the reference scenario (section 1).
+
+One mission, simulated with a recorded trajectory, scored (fuel, I_CQI,
+N_L, success, failure, peak thread tensions against their limits) and
+rendered: key frames at t = 0, 10, 18, 25 s and the end, and an mp4.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from studies.common import Budget, Report, Workspace, capture, fmt, main_for, read_json, scale_note, write_json
+
+NAME = "baseline"
+
+
+def run(ws: Workspace, budget: Budget | None = None) -> dict:
+    from tnmjx import baseline
+    from tnmjx.design import catalogue
+
+    budget = Budget() if budget is None else budget
+    d = baseline()
+    res = capture(ws, NAME, d, "baseline")
+    limits = {
+        "net": catalogue.thread_limit(d.material, d["r_thread"]),
+        "corner": catalogue.thread_limit(d.material, d["r_corner"]),
+    }
+    res.update(name=NAME, scale=ws.scale.name, complete=True, progress="1 of 1 missions",
+               thread_limits=limits)
+    write_json(ws.study_dir(NAME) / "results.json", res)
+    plot(ws)
+    report(ws, budget)
+    return res
+
+
+def plot(ws: Workspace) -> list[Path]:
+    """The segment-lock and closing-tension figure of the baseline capture."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    res = read_json(ws.study_dir(NAME) / "results.json")
+    o = res["outcome"]
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    seg = np.arange(1, 13)
+    tension = np.array(o["closing_tension"], dtype=float)
+    colors = ["tab:green" if lk else "tab:red" for lk in o["locked"]]
+    ax.bar(seg, tension, color=colors)
+    ax.set_xticks(seg)
+    ax.set_xlabel("closing segment")
+    ax.set_ylabel("tension at the end, N")
+    ax.set_title(f"baseline: {o['n_locked']}/12 segments locked (green), I_CQI {o['cqi']:.3f}")
+    fig.tight_layout()
+    path = ws.study_dir(NAME) / "closing_segments.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return [path]
+
+
+def report(ws: Workspace, budget: Budget | None = None) -> Path:
+    res = read_json(ws.study_dir(NAME) / "results.json")
+    o = res["outcome"]
+    rep = Report("Baseline capture", ws, NAME)
+    rep.status(res["complete"], res["progress"], budget)
+    rep.para(scale_note(ws.scale) + " The baseline design of SPEC section 6 (thruster 1, material 1, "
+             "N_k = 11, K_cls = 1, L_net = 22 m, L_ct = 2.414 m, m_MU = 2 kg) in the reference scenario.")
+    rep.heading("Outcome")
+    rep.table(["quantity", "value"], [
+        ["success", o["success"]],
+        ["fuel, kg", o["fuel"]],
+        ["objective f_MU", o["objective"]],
+        ["I_CQI (success needs <= 2.5)", o["cqi"]],
+        ["locked closing segments N_L", f"{o['n_locked']} / 12"],
+        ["failure", o["failure"]],
+        ["debris CoM inside the net's hull", o["inside"]],
+        ["first contact, s", o["first_contact"]],
+        ["hull volume V_n, m^3", o["V_n"]],
+        ["hull area S_n, m^2", o["S_n"]],
+        ["CoM distance q_n, m", o["q_n"]],
+        ["physics step, s", o["timestep"]],
+        ["simulation wall time, s", o["sim_wall_s"]],
+    ])
+    lim = res["thread_limits"]
+    rep.heading("Peak thread tensions")
+    rep.table(["thread class", "peak tension, N", "breaking load, N"], [
+        ["net", o["peak_net"], lim["net"]],
+        ["corner", o["peak_corner"], lim["corner"]],
+        ["closing", o["peak_closing"], None],
+        ["main tether", o["peak_tether"], None],
+    ])
+    unlocked = [i + 1 for i, lk in enumerate(o["locked"]) if not lk]
+    if unlocked:
+        rep.para(f"Segments not locked: {', '.join(map(str, unlocked))}. The closing winch holds each segment "
+                 "at its stall force; a segment locks when it has been reeled to its lock length. At reference "
+                 "fidelity the baseline's last segment stalls before it locks, so by SPEC section 5 the capture "
+                 "does not count as a success although the debris is wrapped; the same design at a tenth of the "
+                 "thread stiffness locks all twelve (see the README, Simulation).")
+    for p in ws.study_dir(NAME).glob("closing_segments.png"):
+        rep.figure(p, "Closing-segment tensions at the end of the mission; green = locked")
+    frames = res["renders"]["frames"]
+    if frames:
+        rep.heading("Renders")
+        for f, t in zip(frames, res["renders"]["frame_times"], strict=True):
+            rep.figure(Path(f), f"t = {fmt(t, 3)} s")
+        if res["renders"]["video"]:
+            rep.para(f"Video of the whole capture: `{res['renders']['video']}` (not committed).")
+    return rep.write()
+
+
+def main(argv: list[str] | None = None) -> int:
+    return main_for(NAME, run, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

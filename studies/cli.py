@@ -1,0 +1,40 @@
+"""``tnmjx study NAME``: run a study or a pipeline of studies from the command line.
+
+Registered by the main CLI through :func:`add_commands`.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def _cmd_study(args) -> int:
+    import studies
+    from studies.common import Budget, workspace_from
+
+    ws = workspace_from(args)
+    budget = Budget(args.budget_minutes)
+    results = studies.run(args.name, ws, budget)
+    print(f"\n{args.name} at scale {ws.scale.name} ({budget.elapsed / 60:.1f} min):")
+    for res in results:
+        state = "complete" if res.get("complete") else "incomplete"
+        report = ws.study_dir(res["name"]) / "report.md"
+        print(f"  {res['name']:<9} {state:<10} {res.get('progress', '')}\n  {'':<9} report: {report}")
+    if results and not results[-1].get("complete"):
+        print("  stopped by the budget; run the same command again to resume")
+    return 0
+
+
+def add_commands(subparsers) -> None:
+    """Register ``study`` on the main parser's subparsers."""
+    import studies
+    from studies.common import add_arguments
+
+    p = subparsers.add_parser(
+        "study", help="run a study (or the pipelines 'default' and 'all') and write its report",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        description="Studies: " + ", ".join(studies.STUDIES) + "; pipelines: default (the main job: "
+        "baseline, survey, training, compare, table) and all (every study, refine included).")
+    p.add_argument("name", choices=studies.STUDIES + tuple(studies.PIPELINES))
+    add_arguments(p)
+    p.set_defaults(func=_cmd_study)

@@ -1,0 +1,435 @@
+"""What every study shares: scales, wall-clock budgets, the workspace, reports.
+
+A study is a module of this package with ``run(ws, budget) -> dict``,
+``plot(ws) -> list[Path]`` and a thin ``main(argv)``.  ``run`` does the work
+(through the evaluation store, so nothing is simulated twice), writes
+``results.json``, its figures and ``report.md`` under
+``studies/results/<study>/<scale>/`` and its images and videos under
+``renders/<scale>/<study>/``; ``plot`` redraws the figures from
+``results.json`` alone.
+
+Every study runs under a :class:`Budget`.  When it is spent the study stops
+between two units of work (an evaluator batch, an optimizer iteration, a
+training run), writes a report that says how far it got, and returns with
+``complete = False``; the same command run again resumes from the store, the
+data set file and the optimizer checkpoints in the scale's state folder
+(``studies/results/state/<scale>/``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tnmjx.errors import DesignError
+
+STUDIES_DIR = Path(__file__).resolve().parent
+REPO_DIR = STUDIES_DIR.parent
+RESULTS_DIR = STUDIES_DIR / "results"
+RENDERS_DIR = REPO_DIR / "renders"
+
+
+# ---------------------------------------------------------------------------
+# scales
+# ---------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Scale:
+    """The sizes of one run of the studies.
+
+    Attributes:
+        name: ``smoke``, ``quick`` or ``paper``.
+        t_end: end of the simulated mission, s (None: the full 35 s mission).
+            Only ``smoke`` shortens it: its outcomes test the plumbing, not the physics.
+        fidelity: the simulator fidelity name (``tnmjx.sim.FIDELITIES``).
+        survey_subgraphs, survey_nodes: p_sg x n_sn of the GNN data set (SPEC: 100 x 30).
+        epochs, patience: GNN training budget per lambda_cycle.
+        lambdas: the lambda_cycle values of the training study (SPEC: 0, 0.003, 1).
+        lambda_used: the lambda_cycle of the recommender used by the optimizer comparison.
+        pop, max_iter: MDPSO population and iteration budget (SPEC: 100, 200).
+        n_sn: subgraph size of the recommender inside MDPSO (SPEC: 30).
+        sqp_maxiter: SLSQP iterations of the refinement study.
+        sqp_step: forward-difference step of the refinement, in normalised coordinates.
+        width, height: render size, px.  video: write the mp4.
+        seed: seed of the data set plan and of both optimizers.
+    """
+
+    name: str
+    t_end: float | None = None
+    fidelity: str = "reference"
+    survey_subgraphs: int = 100
+    survey_nodes: int = 30
+    epochs: int = 300
+    patience: int = 40
+    lambdas: tuple[float, ...] = (0.0, 0.003, 1.0)
+    lambda_used: float = 0.003
+    pop: int = 100
+    max_iter: int = 200
+    n_sn: int = 30
+    sqp_maxiter: int = 10
+    sqp_step: float = 1e-3
+    width: int = 960
+    height: int = 720
+    video: bool = True
+    seed: int = 0
+
+    def sim_config(self):
+        """The :class:`tnmjx.sim.SimConfig` of this scale (C engine on a CPU, see ``SimConfig.engine``)."""
+        from tnmjx.sim import FIDELITIES, MissionConfig, SimConfig
+
+        mission = MissionConfig() if self.t_end is None else MissionConfig().shortened(self.t_end)
+        return SimConfig(mission=mission, fidelity=FIDELITIES[self.fidelity])
+
+
+SCALES: dict[str, Scale] = {
+    # seconds: a shortened mission, tiny budgets; exercises every entry point in the default test run
+    "smoke": Scale(name="smoke", t_end=0.3, survey_subgraphs=2, survey_nodes=4, epochs=3, patience=0,
+                   pop=4, max_iter=2, n_sn=4, sqp_maxiter=1, width=160, height=120),
+    # minutes: the full mission at reference fidelity with small budgets (the default study, `make run`)
+    "quick": Scale(name="quick", survey_subgraphs=3, survey_nodes=6, epochs=150, patience=50,
+                   pop=4, max_iter=3, n_sn=6, sqp_maxiter=1, width=640, height=480),
+    # hours: the study's sizes
+    "paper": Scale(name="paper"),
+}
+
+
+def get_scale(name: str) -> Scale:
+    if name not in SCALES:
+        raise DesignError("scale", f"unknown scale {name!r}", ", ".join(SCALES))
+    return SCALES[name]
+
+
+# ---------------------------------------------------------------------------
+# budget
+# ---------------------------------------------------------------------------
+class Budget:
+    """A wall-clock budget: ``budget()`` is True once it is spent.
+
+    Passed as the ``stop`` callable of the evaluator and of the MDPSO driver.
+    ``minutes=None`` never runs out.
+    """
+
+    def __init__(self, minutes: float | None = None):
+        if minutes is not None and (not isinstance(minutes, (int, float)) or not math.isfinite(minutes)
+                                    or minutes <= 0):
+            raise DesignError("budget_minutes", f"value {minutes!r} must be a positive number of minutes", "> 0")
+        self.minutes = minutes
+        self.start = time.monotonic()
+        self.deadline = math.inf if minutes is None else self.start + 60.0 * minutes
+
+    def __call__(self) -> bool:
+        return time.monotonic() >= self.deadline
+
+    @property
+    def remaining(self) -> float:
+        """Seconds left (inf without a budget)."""
+        return max(0.0, self.deadline - time.monotonic())
+
+    @property
+    def elapsed(self) -> float:
+        return time.monotonic() - self.start
+
+
+# ---------------------------------------------------------------------------
+# workspace
+# ---------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class Workspace:
+    """Where a scale's studies read and write.
+
+    Attributes:
+        scale: the :class:`Scale`.
+        results: root of the reports (default ``studies/results``).
+        renders: root of images and videos (default ``renders``).
+        workers: evaluator workers (1: in this process, the C engine on every core;
+            more: a local Dask cluster bound to 127.0.0.1).
+        scheduler: a Dask scheduler address to run the missions on a cluster.
+        progress: show progress bars.
+    """
+
+    scale: Scale
+    results: Path = RESULTS_DIR
+    renders: Path = RENDERS_DIR
+    workers: int = 1
+    scheduler: str | None = None
+    progress: bool = True
+
+    def study_dir(self, study: str) -> Path:
+        path = Path(self.results) / study / self.scale.name
+        path.mkdir(parents=True, exist_ok=True)
+        return path
+
+    def render_dir(self, study: str) -> Path:
+        return Path(self.renders) / self.scale.name / study
+
+    @property
+    def state_dir(self) -> Path:
+        """The evaluation store, the data set, the GNN checkpoints and the optimizer checkpoints."""
+        path = Path(self.results) / "state" / self.scale.name
+        path.mkdir(parents=True, exist_ok=True)
+        return path
+
+    @property
+    def store_path(self) -> Path:
+        return self.state_dir / "store.db"
+
+    def evaluator(self, budget: Budget | None = None, beta: float | None = None):
+        """A :class:`tnmjx.evaluate.CaptureEvaluator` on this scale's store (close it after use)."""
+        from tnmjx.evaluate import BETA_DEFAULT, CaptureEvaluator, EvaluateConfig
+
+        config = EvaluateConfig(sim=self.scale.sim_config(), beta=BETA_DEFAULT if beta is None else beta,
+                                workers=self.workers, scheduler=self.scheduler, progress=self.progress)
+        return CaptureEvaluator(config=config, store=self.store_path, stop=budget)
+
+    def beta(self) -> tuple[float, str]:
+        """beta of f_MU and where it came from: the survey's data set (SPEC section 7) or the default."""
+        from tnmjx.evaluate import BETA_DEFAULT
+
+        path = self.state_dir / "beta.json"
+        if path.is_file():
+            data = json.loads(path.read_text())
+            return float(data["beta"]), str(data["source"])
+        return BETA_DEFAULT, "the documented default (no survey data set yet)"
+
+
+# ---------------------------------------------------------------------------
+# files
+# ---------------------------------------------------------------------------
+def write_json(path: Path, data: Any) -> Path:
+    """Write JSON atomically (a crash never leaves half a file)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(jsonable(data), indent=1, sort_keys=True))
+    os.replace(tmp, path)
+    return path
+
+
+def read_json(path: Path) -> Any:
+    return json.loads(Path(path).read_text())
+
+
+def jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, (np.bool_, bool)):
+        return bool(obj)
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def load_results(ws: Workspace, study: str) -> dict:
+    """The ``results.json`` of an earlier study of this scale.
+
+    Raises:
+        DesignError: the study has not run (or not finished) at this scale.
+    """
+    path = Path(ws.results) / study / ws.scale.name / "results.json"
+    if not path.is_file():
+        raise DesignError("study", f"the {study!r} study has no results at scale {ws.scale.name!r} yet",
+                          f"run `tnmjx study {study} --scale {ws.scale.name}` first")
+    return read_json(path)
+
+
+def require_complete(ws: Workspace, study: str) -> dict:
+    res = load_results(ws, study)
+    if not res.get("complete"):
+        raise DesignError("study", f"the {study!r} study at scale {ws.scale.name!r} has not finished "
+                          f"({res.get('progress', 'incomplete')})",
+                          f"rerun `tnmjx study {study} --scale {ws.scale.name}` to resume it")
+    return res
+
+
+# ---------------------------------------------------------------------------
+# reports
+# ---------------------------------------------------------------------------
+def fmt(value: Any, digits: int = 4) -> str:
+    """A table cell."""
+    if value is None:
+        return "-"
+    if isinstance(value, (bool, np.bool_)):
+        return "yes" if value else "no"
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        v = float(value)
+        if not math.isfinite(v):
+            return "-"
+        if v != 0 and (abs(v) < 1e-3 or abs(v) >= 1e5):
+            return f"{v:.{digits - 1}e}"
+        return f"{v:.{digits}g}"
+    return str(value)
+
+
+class Report:
+    """A Markdown report, written atomically to ``report.md``."""
+
+    def __init__(self, title: str, ws: Workspace, study: str):
+        self.ws, self.study = ws, study
+        self.lines: list[str] = [f"# {title}", ""]
+
+    def status(self, complete: bool, progress: str, budget: Budget | None = None) -> None:
+        if complete:
+            self.para(f"**Status: complete** ({progress}).")
+        else:
+            self.para(f"**Status: incomplete** -- {progress}. The wall-clock budget ran out; run "
+                      f"`tnmjx study {self.study} --scale {self.ws.scale.name}` again to resume "
+                      "(nothing finished is simulated twice).")
+        if budget is not None:
+            self.para(f"Wall time of this run: {budget.elapsed / 60:.1f} min.")
+
+    def heading(self, text: str, level: int = 2) -> None:
+        self.lines += ["#" * level + " " + text, ""]
+
+    def para(self, text: str) -> None:
+        self.lines += [text, ""]
+
+    def bullets(self, items: Sequence[str]) -> None:
+        self.lines += [f"- {item}" for item in items] + [""]
+
+    def table(self, header: Sequence[str], rows: Sequence[Sequence[Any]]) -> None:
+        self.lines.append("| " + " | ".join(header) + " |")
+        self.lines.append("|" + "|".join("---" for _ in header) + "|")
+        for row in rows:
+            self.lines.append("| " + " | ".join(fmt(c) for c in row) + " |")
+        self.lines.append("")
+
+    def figure(self, path: Path, caption: str) -> None:
+        rel = os.path.relpath(Path(path), self.ws.study_dir(self.study))
+        self.lines += [f"![{caption}]({rel})", "", f"*{caption}*", ""]
+
+    def write(self) -> Path:
+        path = self.ws.study_dir(self.study) / "report.md"
+        tmp = path.with_name("report.md.tmp")
+        tmp.write_text("\n".join(self.lines).rstrip() + "\n")
+        os.replace(tmp, path)
+        return path
+
+
+def scale_note(scale: Scale) -> str:
+    mission = "the full 35 s mission" if scale.t_end is None else f"a mission shortened to {scale.t_end} s"
+    return (f"Scale `{scale.name}`: {mission}, {scale.fidelity} fidelity, C engine "
+            "(MuJoCo's `mujoco.rollout`), seed " + str(scale.seed) + ".")
+
+
+def design_row(design) -> dict:
+    """A design as a flat dict (17 continuous variables + its combination's attributes)."""
+    from tnmjx.design import variables
+
+    row = {v.name: float(x) for v, x in zip(variables.CONTINUOUS, design.vector, strict=True)}
+    combo = design.combo
+    row.update(combination=int(design.combination), thruster=int(combo.thruster.number),
+               material=int(combo.material.number), N_k=int(combo.shape.n_k), K_cls=int(combo.shape.k_cls))
+    return row
+
+
+# ---------------------------------------------------------------------------
+# entry points
+# ---------------------------------------------------------------------------
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scale", choices=tuple(SCALES), default="quick",
+                        help="smoke (seconds, tests), quick (minutes), paper (the study's sizes, hours)")
+    parser.add_argument("--budget-minutes", type=float, default=None,
+                        help="stop cleanly after this much wall time; rerun to resume (default: no limit)")
+    parser.add_argument("--workers", type=int, default=1,
+                        help="evaluator workers (1: this process on every core; more: a local Dask cluster)")
+    parser.add_argument("--scheduler", default=None, help="a Dask scheduler address to run the missions on")
+    parser.add_argument("--results", type=Path, default=RESULTS_DIR, help="root of the reports")
+    parser.add_argument("--renders", type=Path, default=RENDERS_DIR, help="root of images and videos")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def workspace_from(args) -> Workspace:
+    if isinstance(args.workers, bool) or args.workers < 1:
+        raise DesignError("workers", f"value {args.workers!r} must be a positive integer", ">= 1")
+    return Workspace(get_scale(args.scale), Path(args.results), Path(args.renders), args.workers,
+                     args.scheduler, not args.quiet)
+
+
+def main_for(name: str, run: Callable[[Workspace, Budget], dict], argv: list[str] | None = None) -> int:
+    """The thin ``main`` of a study module."""
+    from tnmjx.errors import TnmjxError
+
+    parser = argparse.ArgumentParser(prog=f"studies.{name}", description=f"the {name} study")
+    add_arguments(parser)
+    args = parser.parse_args(argv)
+    try:
+        result = run(workspace_from(args), Budget(args.budget_minutes))
+    except TnmjxError as exc:
+        print(f"{name}: error: {exc}")
+        return 2
+    print(f"{name}: {'complete' if result.get('complete') else 'incomplete'} -- {result.get('progress', '')}")
+    return 0
+
+
+# ---------------------------------------------------------------------------
+# one capture, simulated with a recorded trajectory and rendered
+# ---------------------------------------------------------------------------
+def capture(ws: Workspace, study: str, design, name: str, *, frame_rate: float = 20.0) -> dict:
+    """Simulate ``design`` in the reference scenario with a recorded trajectory and render it.
+
+    Returns a dict with the outcome row (``tnmjx.sim.Outcomes.row``), the
+    per-segment lock flags, the physics step, the wall time, and the rendered
+    key frames and video (paths relative to the repository where possible).
+    """
+    import dataclasses as dc
+
+    from tnmjx.design import reference_scenario
+    from tnmjx.evaluate import ObjectiveConfig, objective
+    from tnmjx.sim import simulate
+
+    sim = dc.replace(ws.scale.sim_config(), frame_rate=frame_rate)
+    out = simulate(design.shape, [design], reference_scenario(), sim, progress=ws.progress)
+    row = out.row(0)
+    beta, _ = ws.beta()
+    row["objective"] = float(objective(out.fuel, out.cqi, out.n_locked, out.success,
+                                       ObjectiveConfig(beta=beta, cqi_limit=sim.mission.cqi_success))[0])
+    row["locked"] = [bool(v) for v in out.locked[0]]
+    row["closing_tension"] = [float(v) for v in out.closing_tension[0]]
+    row["timestep"] = float(out.timestep)
+    row["sim_wall_s"] = float(out.wall_time)
+    frames = render(ws, study, design, out, name)
+    return {"outcome": row, "design": design.to_dict(), "renders": frames}
+
+
+def render(ws: Workspace, study: str, design, outcomes, name: str) -> dict:
+    """Render a simulated capture (its recorded trajectory) to key frames and an mp4."""
+    from tnmjx.design import reference_scenario
+    from tnmjx.render import render_outcome
+
+    sim = ws.scale.sim_config()
+    out_dir = ws.render_dir(study) / name
+    res = render_outcome(outcomes, design, out_dir, scenario=reference_scenario(), mission=sim.mission,
+                         model_config=sim.model, width=ws.scale.width, height=ws.scale.height,
+                         video=ws.scale.video, progress=ws.progress)
+    # the key frames also go beside the report, where git keeps them (renders/ is scratch, videos stay out)
+    import shutil
+
+    keep = ws.study_dir(study) / "frames"
+    keep.mkdir(exist_ok=True)
+    kept = []
+    for p in res.key_frames:
+        dst = keep / f"{name}_{Path(p).name}"
+        shutil.copyfile(p, dst)
+        kept.append(str(dst))
+    return {"frames": kept, "rendered": [str(p) for p in res.key_frames],
+            "video": None if res.video is None else str(res.video), "frame_times": [float(t) for t in res.key_times],
+            "render_wall_s": float(res.render_seconds)}

@@ -1,0 +1,235 @@
+"""Optimizer comparison: GNN-aided MDPSO against integer-coded MDPSO (SPEC section 9).
+
+Both runs start from the same seeded initial population (the 17 continuous
+columns and the sampled combination of each particle are the same).  The
+integer-coded run carries the combination as an 18th variable x_int in
+1..180 under MDPSO's discrete update; the GNN-aided run has the recommender
+trained by the training study pick each particle's combination from a
+subgraph around its cached one.  Both stop by SPEC's rules (15 iterations
+without an improvement beyond 1e-5) or at the scale's iteration budget,
+checkpointing after every iteration, so a run cut by the wall-clock budget
+resumes where it stopped.
+
+Reports best objective against iterations and against function evaluations,
+the iteration of convergence (SPEC: the first iteration whose best objective
+lies within the lowest 0.5 % of the range of the run's best-objective
+history **[choice]**: the range is taken over the best-so-far history, the
+only objective record the optimizer keeps), the evaluations needed to come
+within 1e-4 kg of the run's final optimum, wall times, and for the GNN run a
+second evaluation total that adds the data set's missions, as the study does.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from studies.common import (
+    Budget,
+    Report,
+    Workspace,
+    design_row,
+    fmt,
+    main_for,
+    read_json,
+    require_complete,
+    scale_note,
+    write_json,
+)
+from tnmjx.errors import BudgetExhausted
+
+NAME = "compare"
+RUNS = ("integer", "gnn")
+LABELS = {"integer": "integer-coded MDPSO", "gnn": "GNN-aided MDPSO"}
+#: SPEC section 9: evaluations to come within this of the final optimum, kg.
+CLOSE_KG = 1e-4
+#: SPEC section 9: convergence = best objective within this share of the history's range above its minimum.
+CONVERGED_SHARE = 0.005
+
+
+def checkpoint_path(ws: Workspace, run: str) -> Path:
+    return ws.state_dir / f"mdpso_{run}.npz"
+
+
+def convergence(history: list[dict]) -> dict:
+    """Iteration of convergence and evaluations to come within 1e-4 of the final optimum (SPEC section 9).
+
+    ``history``: the run's per-iteration records (dicts with iteration, best_f, n_evals).
+    """
+    f = np.array([h["best_f"] for h in history], dtype=float)
+    n_evals = np.array([h["n_evals"] for h in history], dtype=int)
+    it = np.array([h["iteration"] for h in history], dtype=int)
+    final = f[-1]
+    span = float(np.nanmax(f) - np.nanmin(f))
+    conv = int(it[np.argmax(f <= np.nanmin(f) + CONVERGED_SHARE * span)])
+    close = f <= final + CLOSE_KG
+    k = int(np.argmax(close))
+    return {"iteration_converged": conv, "evals_to_within_1e-4": int(n_evals[k]), "iteration_within_1e-4": int(it[k])}
+
+
+def _problem(ws: Workspace, run: str, evaluator):
+    from studies.training import model_path
+    from tnmjx.optimize import tethernet_integer_encoding, tethernet_recommender_encoding
+    from tnmjx.recommend import load_model, tethernet_recommender
+
+    if run == "integer":
+        return tethernet_integer_encoding(evaluator)
+    sc = ws.scale
+    model = load_model(model_path(ws), n_features=7, n_context=17)
+    rec = tethernet_recommender(model, n_sn=sc.n_sn, n_near=min(14, sc.n_sn // 2), k_near=17)
+    return tethernet_recommender_encoding(evaluator, rec)
+
+
+def _optimize(ws: Workspace, run: str, evaluator, budget: Budget):
+    from tnmjx.optimize import MDPSOParams, minimize, resume
+
+    sc = ws.scale
+    problem = _problem(ws, run, evaluator)
+    ckpt = checkpoint_path(ws, run)
+    if ckpt.is_file():
+        return resume(ckpt, problem, max_iter=sc.max_iter, progress=ws.progress, stop=budget)
+    params = MDPSOParams.constrained(pop_size=sc.pop, max_iter=sc.max_iter)
+    return minimize(problem, params, seed=sc.seed, checkpoint=ckpt, progress=ws.progress, stop=budget)
+
+
+def _record(result, evaluator) -> dict:
+    from tnmjx.optimize.encodings import designs_of
+
+    x = np.asarray(result.x, dtype=float)
+    combo = int(result.label)  # the integer run's label is its rounded x_int
+    best = designs_of(x[None, :17], np.array([combo]))[0]
+    evaluator([best])  # in the store already: a lookup
+    r = evaluator.last
+    history = [{"iteration": h.iteration, "best_f": h.best_f, "best_v": h.best_v, "diversity": h.diversity,
+                "n_evals": h.n_evals, "wall_s": h.wall_s} for h in result.history]
+    return {
+        "f": float(result.f), "v": float(result.v), "feasible": bool(result.feasible), "n_iter": int(result.n_iter),
+        "n_evals": int(result.n_evals), "stop_reason": result.stop_reason, "history": history,
+        "wall_s": history[-1]["wall_s"] if history else 0.0, "best_design": best.to_dict(),
+        "best_row": design_row(best),
+        "best_outcome": {"fuel": float(r.fuel[0]), "cqi": float(r.cqi[0]), "n_locked": int(r.n_locked[0]),
+                         "success": bool(r.success[0]), "failure": str(r.failure[0])},
+        "convergence": convergence(history) if history else {},
+        "done": result.stop_reason != "budget",
+    }
+
+
+def run(ws: Workspace, budget: Budget | None = None) -> dict:
+    budget = Budget() if budget is None else budget
+    require_complete(ws, "training")
+    sc = ws.scale
+    beta, beta_source = ws.beta()
+    survey = read_json(Path(ws.results) / "survey" / sc.name / "results.json")
+    n_dataset = survey["n_subgraphs"] * survey["n_nodes"]
+    path = ws.study_dir(NAME) / "results.json"
+    runs: dict[str, dict] = {}
+    ev = ws.evaluator(budget, beta=beta)
+    try:
+        for name in RUNS:
+            if budget():
+                break
+            try:
+                result = _optimize(ws, name, ev, budget)
+            except BudgetExhausted:
+                break
+            runs[name] = _record(result, ev)
+            if name == "gnn":
+                runs[name]["n_evals_with_dataset"] = runs[name]["n_evals"] + n_dataset
+            write_json(path, {"name": NAME, "scale": sc.name, "complete": False, "progress": "", "runs": runs})
+    finally:
+        ev.close()
+    done = [n for n in RUNS if runs.get(n, {}).get("done")]
+    parts = []
+    for n in RUNS:
+        if n in runs:
+            parts.append(f"{LABELS[n]}: {runs[n]['n_iter']} iterations ({runs[n]['stop_reason']})")
+        elif checkpoint_path(ws, n).is_file():
+            parts.append(f"{LABELS[n]}: stopped inside an iteration, resumes from its checkpoint")
+        else:
+            parts.append(f"{LABELS[n]}: not started")
+    res = {"name": NAME, "scale": sc.name, "complete": len(done) == len(RUNS), "progress": "; ".join(parts),
+           "runs": runs, "beta": beta, "beta_source": beta_source, "n_dataset": n_dataset,
+           "pop": sc.pop, "max_iter": sc.max_iter}
+    write_json(path, res)
+    plot(ws)
+    report(ws, budget)
+    return res
+
+
+def plot(ws: Workspace) -> list[Path]:
+    """Best objective against iterations and against function evaluations, both runs."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    res = read_json(ws.study_dir(NAME) / "results.json")
+    runs = res.get("runs", {})
+    if not runs:
+        return []
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+    colors = {"integer": "tab:blue", "gnn": "tab:orange"}
+    for name, r in runs.items():
+        h = r["history"]
+        f = [e["best_f"] for e in h]
+        axes[0].step([e["iteration"] for e in h], f, where="post", color=colors[name], label=LABELS[name])
+        axes[1].step([e["n_evals"] for e in h], f, where="post", color=colors[name], label=LABELS[name])
+        if name == "gnn":
+            axes[1].step([e["n_evals"] + res["n_dataset"] for e in h], f, where="post", color=colors[name],
+                         ls="--", label=LABELS[name] + " + data set")
+        c = r.get("convergence", {})
+        if c:
+            axes[0].axvline(c["iteration_converged"], color=colors[name], lw=0.6, ls=":")
+    axes[0].set_xlabel("iteration")
+    axes[1].set_xlabel("function evaluations (missions)")
+    for ax in axes:
+        ax.set_ylabel("best objective f_MU")
+        ax.set_yscale("log")
+        ax.legend(fontsize=8)
+    fig.suptitle("MDPSO convergence (dotted: iteration of convergence)")
+    fig.tight_layout()
+    p = ws.study_dir(NAME) / "convergence.png"
+    fig.savefig(p, dpi=120)
+    plt.close(fig)
+    return [p]
+
+
+def report(ws: Workspace, budget: Budget | None = None) -> Path:
+    res = read_json(ws.study_dir(NAME) / "results.json")
+    sc = ws.scale
+    rep = Report("Optimizer comparison: GNN-aided vs integer-coded MDPSO", ws, NAME)
+    rep.status(res["complete"], res["progress"], budget)
+    rep.para(scale_note(sc) + f" Population {sc.pop}, at most {sc.max_iter} iterations (the initial population "
+             f"is iteration 1), SPEC's stopping rules, MDPSO's constrained defaults; both runs from the same seeded "
+             f"initial population. beta = {fmt(res['beta'])} ({res['beta_source']}).")
+    runs = res.get("runs", {})
+    if runs:
+        rows = []
+        for name in RUNS:
+            if name not in runs:
+                continue
+            r = runs[name]
+            c, o = r.get("convergence", {}), r["best_outcome"]
+            rows.append([LABELS[name], r["f"], r["feasible"], o["fuel"], o["cqi"], o["n_locked"],
+                         r["best_row"]["combination"], r["n_iter"], r["stop_reason"], c.get("iteration_converged"),
+                         c.get("evals_to_within_1e-4"), r["n_evals"], r.get("n_evals_with_dataset", r["n_evals"]),
+                         r["wall_s"] / 60])
+        rep.table(["optimizer", "best f_MU", "feasible", "fuel, kg", "I_CQI", "N_L", "combination", "iterations",
+                   "stopped by", "iteration of convergence", "evaluations to within 1e-4", "evaluations",
+                   "evaluations incl. data set", "wall, min"], rows)
+        if sc.name != "paper":
+            rep.para(f"At the `{sc.name}` scale the runs are a few iterations of a tiny swarm: the table shows "
+                     "that the comparison runs end to end, not which optimizer is better.")
+    p = ws.study_dir(NAME) / "convergence.png"
+    if p.is_file():
+        rep.figure(p, "Best objective against iterations (left) and function evaluations (right)")
+    return rep.write()
+
+
+def main(argv: list[str] | None = None) -> int:
+    return main_for(NAME, run, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

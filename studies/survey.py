@@ -1,0 +1,216 @@
+"""Design-space survey: random designs drawn as the GNN-NavCo data set (SPEC section 8).
+
+p_sg subgraphs of n_sn distinct combinations, each subgraph sharing one
+random continuous vector (paper scale: 100 x 30 = 3,000 missions), evaluated
+through the evaluation store.  Reports the success rate and failure reasons,
+the per-subgraph range (min-max) and median of the objective, and fuel
+against the combination's attributes.  Also fixes beta (SPEC section 7:
+1.5 x the largest successful fuel mass of the data set) and writes the
+training data set with that beta for the training study.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from studies.common import (
+    Budget,
+    Report,
+    Workspace,
+    fmt,
+    main_for,
+    read_json,
+    scale_note,
+    write_json,
+)
+from tnmjx.errors import BudgetExhausted
+
+NAME = "survey"
+
+
+def dataset_paths(ws: Workspace) -> tuple[Path, Path]:
+    """(raw data set with the default beta, training data set with the survey's beta), without suffix."""
+    return ws.state_dir / "dataset_raw", ws.state_dir / "dataset"
+
+
+def designs_of(ds) -> list:
+    """The designs of every node of a subgraph data set, subgraph-major (as ``design_objective`` builds them)."""
+    from tnmjx.design import Design, variables
+
+    x = variables.denormalize(np.clip(ds.x, 0.0, 1.0))
+    return [Design(tuple(x[s]), int(r) + 1) for s in range(ds.n_subgraphs) for r in ds.nodes[s]]
+
+
+def run(ws: Workspace, budget: Budget | None = None) -> dict:
+    from tnmjx.design import catalogue, reference_scenario
+    from tnmjx.evaluate import BETA_DEFAULT, beta_from_fuel, objective
+    from tnmjx.evaluate.keys import scenario_json
+    from tnmjx.recommend import build_dataset, design_objective, load_dataset, save_dataset
+
+    budget = Budget() if budget is None else budget
+    sc = ws.scale
+    raw_path, train_path = dataset_paths(ws)
+    n_total = sc.survey_subgraphs * sc.survey_nodes
+    meta = {"scenario": scenario_json(reference_scenario()), "fidelity": sc.fidelity,
+            "t_end": sc.t_end, "beta": BETA_DEFAULT, "scale": sc.name}
+    ev = ws.evaluator(budget)
+    try:
+        ds = build_dataset(design_objective(ev), sc.survey_subgraphs, sc.survey_nodes,
+                           n_combinations=catalogue.N_COMBINATIONS, n_continuous=17,
+                           features=catalogue.feature_matrix(), seed=sc.seed, path=raw_path, metadata=meta,
+                           chunk=max(1, min(10, sc.survey_subgraphs)), progress=ws.progress)
+    except BudgetExhausted:
+        n_sub = 0
+        if raw_path.with_suffix(".npz").is_file():
+            n_sub = int(load_dataset(raw_path).done.sum())
+        n_stored = len(ev.store)
+        ev.close()
+        res = {"name": NAME, "scale": sc.name, "complete": False,
+               "progress": f"{n_sub} of {sc.survey_subgraphs} subgraphs saved, {n_stored} missions in the store "
+                           f"(of {n_total} in the data set)"}
+        write_json(ws.study_dir(NAME) / "results.json", res)
+        report(ws, budget)
+        return res
+    designs = designs_of(ds)
+    out = ev(designs)  # every one is in the store now: no simulation
+    r = ev.last
+    ev.close()
+    if r.success.any():
+        beta, source = beta_from_fuel(r.fuel, r.success), "1.5 x the largest successful fuel mass of the data set"
+    else:
+        beta, source = BETA_DEFAULT, "the documented default: no capture of the data set succeeded"
+    write_json(ws.state_dir / "beta.json", {"beta": beta, "source": source})
+    f = objective(r.fuel, r.cqi, r.n_locked, r.success, dataclasses.replace(ev.config, beta=beta).objective)
+    shape = ds.nodes.shape
+    train_ds = dataclasses.replace(ds, f=f.reshape(shape), v=np.asarray(out[1]).reshape(shape),
+                                   metadata={**ds.metadata, "beta": beta, "beta_source": source})
+    save_dataset(train_path, train_ds)
+    rows = []
+    for i, d in enumerate(designs):
+        s, j = divmod(i, sc.survey_nodes)
+        rows.append({"subgraph": s, "node": j, "combination": d.combination, "thruster": d.thruster.number,
+                     "material": d.material.number, "N_k": d.shape.n_k, "K_cls": d.shape.k_cls,
+                     "fuel": r.fuel[i], "cqi": r.cqi[i], "n_locked": int(r.n_locked[i]),
+                     "success": bool(r.success[i]), "failure": str(r.failure[i]), "objective": f[i],
+                     "wall_time": r.wall_time[i]})
+    res = {"name": NAME, "scale": sc.name, "complete": True, "progress": f"{len(designs)} of {n_total} missions",
+           "beta": beta, "beta_source": source, "rows": rows,
+           "n_subgraphs": sc.survey_subgraphs, "n_nodes": sc.survey_nodes,
+           "mission_wall_s_median": float(np.median(r.wall_time))}
+    write_json(ws.study_dir(NAME) / "results.json", res)
+    plot(ws)
+    report(ws, budget)
+    return res
+
+
+def _table(res: dict) -> dict[str, np.ndarray]:
+    rows = res["rows"]
+    return {k: np.array([row[k] for row in rows]) for k in rows[0]}
+
+
+def plot(ws: Workspace) -> list[Path]:
+    """Per-subgraph objective range and median; fuel against thruster, material, N_k and K_cls."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    res = read_json(ws.study_dir(NAME) / "results.json")
+    if not res.get("complete"):
+        return []
+    t = _table(res)
+    out = []
+    n_sub = res["n_subgraphs"]
+    f = t["objective"].astype(float).reshape(n_sub, -1)
+    lo, hi, med = np.nanmin(f, axis=1), np.nanmax(f, axis=1), np.nanmedian(f, axis=1)
+    order = np.argsort(med)
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    xs = np.arange(n_sub)
+    ax.vlines(xs, lo[order], hi[order], color="tab:blue", lw=2, label="min-max over the subgraph's combinations")
+    ax.plot(xs, med[order], "o", color="tab:orange", ms=4, label="median")
+    ax.set_yscale("log")
+    ax.set_xlabel("subgraph (sorted by median)")
+    ax.set_ylabel("objective f_MU")
+    ax.set_title(f"objective spread per subgraph (beta = {res['beta']:.3g})")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    p = ws.study_dir(NAME) / "subgraph_range.png"
+    fig.savefig(p, dpi=120)
+    plt.close(fig)
+    out.append(p)
+
+    fig, axes = plt.subplots(1, 4, figsize=(12, 3.4), sharey=True)
+    ok = t["success"].astype(bool)
+    fuel = t["fuel"].astype(float)
+    rng = np.random.default_rng(0)
+    for ax, attr in zip(axes, ("thruster", "material", "N_k", "K_cls"), strict=True):
+        vals = t[attr].astype(int)
+        levels = np.unique(vals)
+        data = [fuel[vals == lv] for lv in levels]
+        ax.boxplot(data, positions=np.arange(len(levels)), widths=0.5, showfliers=False)
+        for k, lv in enumerate(levels):
+            m = vals == lv
+            jitter = k + rng.uniform(-0.15, 0.15, m.sum())
+            ax.scatter(jitter, fuel[m], s=8, c=np.where(ok[m], "tab:green", "tab:red"), alpha=0.7)
+        ax.set_xticks(np.arange(len(levels)), [str(v) for v in levels])
+        ax.set_xlabel(attr)
+    axes[0].set_ylabel("fuel, kg (green: success, red: failure)")
+    fig.suptitle("fuel against the combination's attributes")
+    fig.tight_layout()
+    p = ws.study_dir(NAME) / "fuel_vs_attributes.png"
+    fig.savefig(p, dpi=120)
+    plt.close(fig)
+    out.append(p)
+    return out
+
+
+def report(ws: Workspace, budget: Budget | None = None) -> Path:
+    res = read_json(ws.study_dir(NAME) / "results.json")
+    sc = ws.scale
+    rep = Report("Design-space survey", ws, NAME)
+    rep.status(res["complete"], res["progress"], budget)
+    rep.para(scale_note(sc) + f" {sc.survey_subgraphs} subgraphs x {sc.survey_nodes} distinct combinations, "
+             "each subgraph with one random continuous vector (SPEC section 8's data set, seeded plan).")
+    if not res["complete"]:
+        return rep.write()
+    t = _table(res)
+    ok = t["success"].astype(bool)
+    fail = t["failure"].astype(str)
+    n = len(ok)
+    rep.heading("Outcomes")
+    rep.table(["quantity", "value"], [
+        ["missions", n],
+        ["success rate", f"{ok.mean():.1%} ({ok.sum()} of {n})"],
+        ["failed on thread tension", int((fail == "tension").sum())],
+        ["numerical failures", int((fail == "numerical").sum())],
+        ["no failure but I_CQI > 2.5 or N_L < 12", int(((fail == "none") & ~ok).sum())],
+        ["all 12 segments locked", int((t["n_locked"] == 12).sum())],
+        ["median I_CQI", float(np.median(t["cqi"]))],
+        ["fuel of the successes, kg (min / median / max)",
+         " / ".join(fmt(float(v)) for v in np.percentile(t["fuel"][ok], [0, 50, 100])) if ok.any() else "-"],
+        ["beta", f"{res['beta']:.4g} ({res['beta_source']})"],
+        ["median wall time per mission, s", res["mission_wall_s_median"]],
+    ])
+    f = t["objective"].astype(float).reshape(res["n_subgraphs"], -1)
+    spread = np.nanmax(f, axis=1) - np.nanmin(f, axis=1)
+    rel = spread / np.maximum(np.abs(np.nanmedian(f, axis=1)), 1e-12)
+    rep.para(f"Within a subgraph (one continuous design, different combinations) the objective spans "
+             f"{fmt(float(np.median(spread)))} in the median ({fmt(float(np.median(rel)))} of the subgraph's median "
+             "objective): this spread, not the level, is what the recommender has to learn to rank.")
+    for name, cap in (("subgraph_range.png", "Objective range (min-max) and median per subgraph, log scale"),
+                      ("fuel_vs_attributes.png", "Fuel against thruster, material, N_k and K_cls")):
+        p = ws.study_dir(NAME) / name
+        if p.is_file():
+            rep.figure(p, cap)
+    return rep.write()
+
+
+def main(argv: list[str] | None = None) -> int:
+    return main_for(NAME, run, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,193 @@
+"""Design table: the baseline and both optima side by side, the fuel ratio, and renders of the optimum.
+
+Continuous and combinatorial variables and the outcomes of the baseline
+design and of the optima of the integer-coded and the GNN-aided MDPSO (the
+SQP-refined ones where the refinement study has run and improved them), the
+fuel ratio optimized / baseline, and the best optimum's capture rendered like
+the baseline's (key frames and an mp4).  The report closes with what differs
+from what the study describes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from studies.common import (
+    Budget,
+    Report,
+    Workspace,
+    capture,
+    design_row,
+    fmt,
+    main_for,
+    read_json,
+    require_complete,
+    scale_note,
+    write_json,
+)
+
+NAME = "table"
+
+
+def _better(a: dict, b: dict) -> bool:
+    """Feasibility-first: is outcome a better than b?"""
+    return (a["v"], a["f"]) < (b["v"], b["f"])
+
+
+def run(ws: Workspace, budget: Budget | None = None) -> dict:
+    from studies.compare import LABELS, RUNS
+    from tnmjx.design import Design
+
+    budget = Budget() if budget is None else budget
+    base = require_complete(ws, "baseline")
+    cmp_res = require_complete(ws, "compare")
+    ref_path = Path(ws.results) / "refine" / ws.scale.name / "results.json"
+    refined = read_json(ref_path).get("runs", {}) if ref_path.is_file() else {}
+    beta, _ = ws.beta()
+    columns = {"baseline": {"label": "baseline", "design": base["design"], "source": "SPEC section 6"}}
+    ev = ws.evaluator(budget, beta=beta)
+    try:
+        for name in RUNS:
+            r = cmp_res["runs"][name]
+            d, source = r["best_design"], f"{LABELS[name]} optimum"
+            if name in refined and refined[name]["improved"]:
+                d, source = refined[name]["design"], f"{LABELS[name]} optimum after SQP"
+            ev([Design.from_dict(d)])  # stored already unless refined
+            o = ev.last
+            columns[name] = {"label": LABELS[name], "design": d, "source": source,
+                             "f": float(o.objective[0]), "v": float(o.violation[0]),
+                             "outcome": {"fuel": float(o.fuel[0]), "cqi": float(o.cqi[0]),
+                                         "n_locked": int(o.n_locked[0]), "success": bool(o.success[0]),
+                                         "failure": str(o.failure[0])}}
+        # the baseline scored with the same beta, through the store
+        bd = Design.from_dict(base["design"])
+        ev([bd])
+        o = ev.last
+        columns["baseline"].update(f=float(o.objective[0]), v=float(o.violation[0]),
+                                   outcome={"fuel": float(o.fuel[0]), "cqi": float(o.cqi[0]),
+                                            "n_locked": int(o.n_locked[0]), "success": bool(o.success[0]),
+                                            "failure": str(o.failure[0])})
+    finally:
+        ev.close()
+    best = min(RUNS, key=lambda n: (columns[n]["v"], columns[n]["f"]))
+    shot = capture(ws, NAME, Design.from_dict(columns[best]["design"]), "optimum")
+    fuel0 = columns["baseline"]["outcome"]["fuel"]
+    for name in RUNS:
+        columns[name]["fuel_ratio"] = columns[name]["outcome"]["fuel"] / fuel0 if fuel0 > 0 else None
+    res = {"name": NAME, "scale": ws.scale.name, "complete": True, "progress": "table and renders written",
+           "columns": columns, "best": best, "optimum_capture": shot, "baseline_renders": base["renders"],
+           "compare": {n: {k: cmp_res["runs"][n].get(k) for k in ("n_iter", "n_evals", "stop_reason", "convergence",
+                                                                 "n_evals_with_dataset", "wall_s")}
+                       for n in RUNS},
+           "compare_complete": cmp_res["complete"]}
+    write_json(ws.study_dir(NAME) / "results.json", res)
+    plot(ws)
+    report(ws, budget)
+    return res
+
+
+def plot(ws: Workspace) -> list[Path]:
+    """Fuel and objective of the three designs."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from studies.compare import RUNS
+
+    res = read_json(ws.study_dir(NAME) / "results.json")
+    cols = res["columns"]
+    names = ["baseline", *RUNS]
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
+    axes[0].bar(range(len(names)), [cols[n]["outcome"]["fuel"] for n in names],
+                color=["tab:green" if cols[n]["outcome"]["success"] else "tab:red" for n in names])
+    axes[0].set_ylabel("fuel, kg (green: success)")
+    axes[1].bar(range(len(names)), [cols[n]["f"] for n in names], color="tab:blue")
+    axes[1].set_ylabel("objective f_MU")
+    axes[1].set_yscale("log")
+    for ax in axes:
+        ax.set_xticks(range(len(names)), [cols[n]["label"] for n in names], rotation=15, fontsize=8)
+    fig.tight_layout()
+    p = ws.study_dir(NAME) / "designs.png"
+    fig.savefig(p, dpi=120)
+    plt.close(fig)
+    return [p]
+
+
+def report(ws: Workspace, budget: Budget | None = None) -> Path:
+    from studies.compare import LABELS, RUNS
+    from tnmjx.design import Design, variables
+
+    res = read_json(ws.study_dir(NAME) / "results.json")
+    cols = res["columns"]
+    names = ["baseline", *RUNS]
+    rep = Report("Design table: baseline and optima", ws, NAME)
+    rep.status(res["complete"], res["progress"], budget)
+    rep.para(scale_note(ws.scale))
+    if not res["compare_complete"]:
+        rep.para("The optimizer comparison has not finished: the optima below are the best designs found so far.")
+    rows = {n: design_row(Design.from_dict(cols[n]["design"])) for n in names}
+    header = ["variable"] + [cols[n]["label"] for n in names]
+    table = []
+    for v in variables.CONTINUOUS:
+        table.append([f"{v.name}, {v.unit}"] + [rows[n][v.name] for n in names])
+    for k in ("combination", "thruster", "material", "N_k", "K_cls"):
+        table.append([k] + [rows[n][k] for n in names])
+    for k, lab in (("fuel", "fuel, kg"), ("cqi", "I_CQI"), ("n_locked", "N_L"), ("success", "success"),
+                   ("failure", "failure")):
+        table.append([lab] + [cols[n]["outcome"][k] for n in names])
+    table.append(["objective f_MU"] + [cols[n]["f"] for n in names])
+    table.append(["fuel ratio optimized / baseline"] + [cols[n].get("fuel_ratio") for n in names])
+    table.append(["source"] + [cols[n]["source"] for n in names])
+    rep.heading("Designs")
+    rep.table(header, table)
+    p = ws.study_dir(NAME) / "designs.png"
+    if p.is_file():
+        rep.figure(p, "Fuel and objective of the baseline and the optima")
+
+    rep.heading("Renders")
+    for label, shot in (("baseline", {"renders": res["baseline_renders"]}),
+                        (f"optimum ({LABELS[res['best']]})", res["optimum_capture"])):
+        rr = shot["renders"]
+        for f, t in zip(rr["frames"], rr["frame_times"], strict=True):
+            rep.figure(Path(f), f"{label}, t = {fmt(t, 3)} s")
+
+    rep.heading("Where tnmjx differs from the study")
+    c = res["compare"]
+    notes = []
+    b = cols[res["best"]]
+    notes.append(f"The best optimum uses combination {rows[res['best']]['combination']} (thruster "
+                 f"{rows[res['best']]['thruster']}, material {rows[res['best']]['material']}, N_k "
+                 f"{rows[res['best']]['N_k']}, K_cls {rows[res['best']]['K_cls']}) and burns "
+                 f"{fmt(b['outcome']['fuel'])} kg, {fmt(b.get('fuel_ratio'))} x the baseline's "
+                 f"{fmt(cols['baseline']['outcome']['fuel'])} kg.")
+    if not cols["baseline"]["outcome"]["success"]:
+        notes.append(f"The baseline itself is not a success in tnmjx (N_L = {cols['baseline']['outcome']['n_locked']}"
+                     " of 12 at reference fidelity), so the fuel ratio compares a successful optimum with a "
+                     "baseline that wraps the debris but does not close; the study counts its baseline as a capture.")
+    conv = {n: (c[n].get("convergence") or {}) for n in RUNS}
+    if all(conv.values()):
+        notes.append(
+            "Convergence: integer-coded MDPSO converged at iteration "
+            f"{conv['integer'].get('iteration_converged')} and came within 1e-4 of its optimum after "
+            f"{conv['integer'].get('evals_to_within_1e-4')} evaluations; GNN-aided MDPSO at iteration "
+            f"{conv['gnn'].get('iteration_converged')} after {conv['gnn'].get('evals_to_within_1e-4')} evaluations "
+            f"({c['gnn'].get('n_evals_with_dataset')} in all with the data set's missions). The study reports the "
+            "GNN-aided run converging in fewer evaluations; whether that holds here depends on the scale run.")
+    if ws.scale.name != "paper":
+        notes.append(f"This is the `{ws.scale.name}` scale: the swarm, the iteration budget and the data set are far "
+                     "below the study's (population 100, 200 iterations, 3,000 missions), so these optima say "
+                     "little about the study's claims.")
+    notes.append("Modelling choices that may move the numbers (SPEC's [choice] items): threads as tension-only "
+                 "spring-dampers at their real stiffness, a force-limited closing winch with ratchet locks, MuJoCo "
+                 "soft contacts with a cylinder debris; the study's simulator and its contact model differ.")
+    rep.bullets(notes)
+    return rep.write()
+
+
+def main(argv: list[str] | None = None) -> int:
+    return main_for(NAME, run, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

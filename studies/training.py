@@ -1,0 +1,156 @@
+"""Recommender training: GNN-NavCo on the survey's data set, and the lambda_cycle study (SPEC section 8).
+
+One training run per lambda_cycle (SPEC: 0, 0.003, 1) with the same split
+and seed; each keeps the checkpoint of its minimum validation edge loss
+(``studies/results/state/<scale>/gnn/lambda_<l>/best.pt``).  Reports the
+training curves (edge loss, cycle loss, sign accuracy) and a table of the
+validation metrics at each best checkpoint.  The comparison study uses the
+run with the scale's ``lambda_used`` (SPEC default 0.003).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from studies.common import (
+    Budget,
+    Report,
+    Workspace,
+    fmt,
+    main_for,
+    read_json,
+    require_complete,
+    scale_note,
+    write_json,
+)
+
+NAME = "training"
+
+
+def model_dir(ws: Workspace, lam: float) -> Path:
+    return ws.state_dir / "gnn" / f"lambda_{lam:g}"
+
+
+def model_path(ws: Workspace, lam: float | None = None) -> Path:
+    """The checkpoint of the recommender trained with ``lam`` (default: the scale's ``lambda_used``)."""
+    return model_dir(ws, ws.scale.lambda_used if lam is None else lam) / "best.pt"
+
+
+def run(ws: Workspace, budget: Budget | None = None) -> dict:
+    import torch
+
+    from studies.survey import dataset_paths
+    from tnmjx.recommend import TrainConfig, load_dataset, train
+
+    budget = Budget() if budget is None else budget
+    require_complete(ws, "survey")
+    sc = ws.scale
+    ds = load_dataset(dataset_paths(ws)[1])
+    path = ws.study_dir(NAME) / "results.json"
+    res = read_json(path) if path.is_file() else {}
+    runs = {float(k): v for k, v in res.get("runs", {}).items()}
+    # a run only counts as done when it finished its epochs or stopped early, not when the budget cut it
+    torch.set_num_threads(max(1, torch.get_num_threads()))
+    for lam in sc.lambdas:
+        if runs.get(lam, {}).get("done"):
+            continue
+        if budget():
+            break
+        cfg = TrainConfig(epochs=sc.epochs, patience=sc.patience, lambda_cycle=lam, seed=sc.seed)
+        limit = None if budget.minutes is None else budget.remaining
+        tr = train(ds, cfg, out_dir=model_dir(ws, lam), time_limit=limit, progress=False)
+        n_ep = len(tr.history)
+        early = sc.patience > 0 and n_ep - tr.best_epoch >= sc.patience
+        runs[lam] = {
+            "lambda_cycle": lam, "epochs_run": n_ep, "best_epoch": tr.best_epoch, "best": tr.best,
+            "initial": tr.initial, "history": list(tr.history), "checkpoint": str(tr.checkpoint),
+            "seconds": float(sum(h["seconds"] for h in tr.history)),
+            "stopped": "early stopping" if early else ("epoch budget" if n_ep >= sc.epochs else "wall-clock budget"),
+            "done": bool(early or n_ep >= sc.epochs),
+            "n_train": len(tr.train_idx), "n_val": len(tr.val_idx),
+        }
+        write_json(path, {"name": NAME, "scale": sc.name, "complete": False, "progress": "", "runs": runs})
+    n_done = sum(1 for lam in sc.lambdas if runs.get(lam, {}).get("done"))
+    res = {"name": NAME, "scale": sc.name, "complete": n_done == len(sc.lambdas),
+           "progress": f"{n_done} of {len(sc.lambdas)} training runs", "runs": runs,
+           "dataset": {"subgraphs": ds.n_subgraphs, "nodes": ds.n_nodes, "beta": ds.metadata.get("beta")}}
+    write_json(path, res)
+    plot(ws)
+    report(ws, budget)
+    return res
+
+
+def plot(ws: Workspace) -> list[Path]:
+    """Edge loss, cycle loss and sign accuracy per epoch, one line per lambda_cycle."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    res = read_json(ws.study_dir(NAME) / "results.json")
+    runs = res.get("runs", {})
+    if not runs:
+        return []
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.4))
+    for key, r in sorted(runs.items(), key=lambda kv: float(kv[0])):
+        h = r["history"]
+        ep = [e["epoch"] for e in h]
+        lab = f"lambda = {float(key):g}"
+        axes[0].plot(ep, [e["val_edge"] for e in h], label=lab + " (val)")
+        axes[0].plot(ep, [e["train_edge"] for e in h], ls=":", alpha=0.6)
+        axes[1].plot(ep, [e["val_cycle"] for e in h], label=lab)
+        axes[2].plot(ep, [e["val_sign_acc"] for e in h], label=lab)
+        for ax in axes:
+            ax.axvline(r["best_epoch"], color=axes[0].lines[-1].get_color(), lw=0.5, ls="--")
+    axes[0].set_ylabel("edge loss (val solid, train dotted)")
+    axes[1].set_ylabel("cycle loss (val)")
+    axes[2].set_ylabel("sign accuracy (val)")
+    for ax in axes:
+        ax.set_xlabel("epoch")
+    axes[0].set_yscale("log")
+    axes[1].set_yscale("symlog", linthresh=1e-6)
+    axes[2].legend(fontsize=8)
+    fig.suptitle("GNN-NavCo training (dashed: best checkpoint)")
+    fig.tight_layout()
+    p = ws.study_dir(NAME) / "training_curves.png"
+    fig.savefig(p, dpi=120)
+    plt.close(fig)
+    return [p]
+
+
+def report(ws: Workspace, budget: Budget | None = None) -> Path:
+    res = read_json(ws.study_dir(NAME) / "results.json")
+    rep = Report("Recommender training (GNN-NavCo)", ws, NAME)
+    rep.status(res["complete"], res["progress"], budget)
+    sc = ws.scale
+    ds = res.get("dataset", {})
+    rep.para(scale_note(sc) + f" Data set: the survey's {ds.get('subgraphs')} subgraphs x {ds.get('nodes')} "
+             f"nodes, beta = {fmt(ds.get('beta'))}; split by subgraph (20 % validation); AdamW, Huber edge loss, "
+             f"up to {sc.epochs} epochs with early-stopping patience {sc.patience}.")
+    runs = res.get("runs", {})
+    rows = []
+    for key, r in sorted(runs.items(), key=lambda kv: float(kv[0])):
+        b = r["best"]
+        rows.append([f"{float(key):g}", b["sign_acc"], b["edge"], b["cycle"], r["best_epoch"], r["epochs_run"],
+                     r["stopped"], r["seconds"]])
+    rep.heading("lambda_cycle study (validation metrics at the best checkpoint)")
+    rep.table(["lambda_cycle", "sign accuracy", "edge loss", "cycle loss", "best epoch", "epochs", "stopped by",
+               "seconds"], rows)
+    rep.para("The network's edge flow is antisymmetric by construction (f_hat(i, j) = g(i, j) - g(j, i)), so the "
+             "cycle loss measures how far the predicted differences are from the differences of node scores; "
+             "the losses are in the data set's normalised unit.")
+    if sc.survey_subgraphs < 20:
+        rep.para(f"At this scale the data set has only {ds.get('subgraphs')} subgraphs: the metrics show that "
+                 "the pipeline runs, not what the recommender can learn.")
+    p = ws.study_dir(NAME) / "training_curves.png"
+    if p.is_file():
+        rep.figure(p, "Validation edge loss, cycle loss and sign accuracy per epoch")
+    return rep.write()
+
+
+def main(argv: list[str] | None = None) -> int:
+    return main_for(NAME, run, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

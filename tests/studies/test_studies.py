@@ -1,0 +1,192 @@
+"""The studies at smoke scale through their real entry points: reports, figures, renders, budgets, resume."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import studies
+from studies.common import SCALES, Budget, Workspace, read_json
+from tnmjx.cli import main as tnmjx_main
+from tnmjx.errors import DesignError
+from tnmjx.evaluate import Store
+
+
+class StopAfter(Budget):
+    """A budget that is spent after ``n`` questions (deterministic, unlike a wall clock)."""
+
+    def __init__(self, n: int):
+        super().__init__()
+        self.n = n
+
+    def __call__(self) -> bool:
+        self.n -= 1
+        return self.n < 0
+
+
+def _ws(tmp: Path) -> Workspace:
+    return Workspace(SCALES["smoke"], tmp / "results", tmp / "renders", progress=False)
+
+
+@pytest.fixture(scope="module")
+def pipeline(tmp_path_factory):
+    """Every study at smoke scale, run once by ``tnmjx study all``."""
+    tmp = tmp_path_factory.mktemp("studies")
+    rc = tnmjx_main(["study", "all", "--scale", "smoke", "--results", str(tmp / "results"),
+                     "--renders", str(tmp / "renders"), "--quiet"])
+    return tmp, rc
+
+
+def test_pipeline_runs_every_study_to_a_report(pipeline):
+    tmp, rc = pipeline
+    assert rc == 0
+    ws = _ws(tmp)
+    for name in studies.STUDIES:
+        res = read_json(ws.study_dir(name) / "results.json")
+        assert res["complete"], (name, res["progress"])
+        report = (ws.study_dir(name) / "report.md").read_text()
+        assert report.startswith("# ") and "Status: complete" in report
+        # every figure the report links exists
+        for line in report.splitlines():
+            if line.startswith("!["):
+                target = line[line.index("](") + 2:-1]
+                assert (ws.study_dir(name) / target).is_file(), (name, target)
+
+
+def test_survey_data_set_and_beta(pipeline):
+    tmp, _ = pipeline
+    ws = _ws(tmp)
+    res = read_json(ws.study_dir("survey") / "results.json")
+    sc = ws.scale
+    assert len(res["rows"]) == sc.survey_subgraphs * sc.survey_nodes
+    # each subgraph holds distinct combinations
+    for s in range(sc.survey_subgraphs):
+        combos = [r["combination"] for r in res["rows"] if r["subgraph"] == s]
+        assert len(set(combos)) == sc.survey_nodes
+    beta = json.loads((ws.state_dir / "beta.json").read_text())
+    ok = [r["fuel"] for r in res["rows"] if r["success"]]
+    if ok:
+        assert beta["beta"] == pytest.approx(1.5 * max(ok))
+    else:
+        assert beta["beta"] == 1.0 and "default" in beta["source"]
+    from tnmjx.recommend import load_dataset
+
+    ds = load_dataset(ws.state_dir / "dataset")
+    assert ds.metadata["beta"] == beta["beta"] and ds.done.all()
+    f = np.array([r["objective"] for r in res["rows"]]).reshape(ds.f.shape)
+    np.testing.assert_allclose(ds.f, f)
+
+
+def test_training_table_covers_every_lambda(pipeline):
+    tmp, _ = pipeline
+    ws = _ws(tmp)
+    res = read_json(ws.study_dir("training") / "results.json")
+    assert sorted(float(k) for k in res["runs"]) == sorted(ws.scale.lambdas)
+    for r in res["runs"].values():
+        assert 0.0 <= r["best"]["sign_acc"] <= 1.0 and Path(r["checkpoint"]).is_file()
+    assert "lambda_cycle study" in (ws.study_dir("training") / "report.md").read_text()
+
+
+def test_compare_runs_share_the_initial_population(pipeline):
+    tmp, _ = pipeline
+    ws = _ws(tmp)
+    res = read_json(ws.study_dir("compare") / "results.json")
+    runs = res["runs"]
+    assert set(runs) == {"integer", "gnn"}
+    for r in runs.values():
+        h = r["history"]
+        assert [e["iteration"] for e in h] == list(range(1, len(h) + 1))
+        assert all(b["best_f"] <= a["best_f"] or b["best_v"] < a["best_v"] for a, b in zip(h, h[1:], strict=False))
+        assert h[0]["n_evals"] == ws.scale.pop
+    # the same seeded initial population: identical first-iteration best
+    assert runs["integer"]["history"][0]["best_f"] == runs["gnn"]["history"][0]["best_f"]
+    assert runs["gnn"]["n_evals_with_dataset"] == runs["gnn"]["n_evals"] + res["n_dataset"]
+
+
+def test_convergence_measure():
+    from studies.compare import convergence
+
+    h = [{"iteration": i + 1, "best_f": f, "n_evals": 10 * (i + 1)}
+         for i, f in enumerate([10.0, 5.0, 1.0, 0.02, 0.0200005, 0.02])]
+    c = convergence(h)
+    # range 9.98, lowest 0.5 % = 0.0499 above the minimum 0.02: first reached at iteration 4
+    assert c["iteration_converged"] == 4
+    assert c["evals_to_within_1e-4"] == 40
+
+
+def test_table_and_renders(pipeline):
+    tmp, _ = pipeline
+    ws = _ws(tmp)
+    res = read_json(ws.study_dir("table") / "results.json")
+    cols = res["columns"]
+    assert set(cols) == {"baseline", "integer", "gnn"}
+    for n in ("integer", "gnn"):
+        assert cols[n]["fuel_ratio"] == pytest.approx(cols[n]["outcome"]["fuel"] / cols["baseline"]["outcome"]["fuel"])
+    report = (ws.study_dir("table") / "report.md").read_text()
+    assert "Where tnmjx differs from the study" in report and "fuel ratio" in report
+    from PIL import Image
+
+    for shot in (res["baseline_renders"], res["optimum_capture"]["renders"]):
+        assert shot["frames"] and shot["video"] and Path(shot["video"]).is_file()
+        assert shot["frame_times"][0] == 0.0
+        for f in shot["frames"]:
+            img = np.asarray(Image.open(f).convert("RGB"), dtype=float)
+            assert img.shape[:2] == (ws.scale.height, ws.scale.width)
+            assert img.std() > 10.0, f  # not a blank frame
+
+
+def test_budget_stops_cleanly_and_resumes_without_simulating_twice(tmp_path):
+    ws = _ws(tmp_path)
+    res = studies.module("survey").run(ws, Budget(minutes=1e-6))
+    assert not res["complete"] and "missions in the store" in res["progress"]
+    assert "Status: incomplete" in (ws.study_dir("survey") / "report.md").read_text()
+    with Store(ws.store_path) as st:
+        n_first = len(st)
+    assert 0 < n_first < ws.scale.survey_subgraphs * ws.scale.survey_nodes
+    res = studies.module("survey").run(ws, Budget())
+    assert res["complete"]
+    with Store(ws.store_path) as st:
+        n = len(st)
+        assert sum(b["size"] for b in st.batches()) == n  # each mission simulated once
+        assert st.integrity_check() == "ok"
+    assert n == ws.scale.survey_subgraphs * ws.scale.survey_nodes
+
+
+def test_compare_resumed_after_budget_equals_uninterrupted(pipeline, tmp_path):
+    """A comparison cut by the budget and resumed gives the uninterrupted run's history."""
+    import shutil
+
+    src, _ = pipeline
+    ref = read_json(_ws(src).study_dir("compare") / "results.json")
+    ws = _ws(tmp_path)
+    # reuse the pipeline's survey and training (and its store, so nothing is re-simulated) but no checkpoints
+    shutil.copytree(_ws(src).state_dir, ws.state_dir, dirs_exist_ok=True)
+    for p in ws.state_dir.glob("mdpso_*.npz"):
+        p.unlink()
+    for name in ("survey", "training"):
+        shutil.copytree(_ws(src).study_dir(name), ws.study_dir(name), dirs_exist_ok=True)
+    cut = studies.module("compare").run(ws, StopAfter(2))  # the initial population of the first run only
+    assert not cut["complete"]
+    assert cut["runs"]["integer"]["stop_reason"] == "budget" and cut["runs"]["integer"]["n_iter"] == 1
+    assert "gnn" not in cut["runs"]
+    done = studies.module("compare").run(ws, Budget())
+    assert done["complete"]
+    for name in ("integer", "gnn"):
+        key = lambda h: [(e["iteration"], e["best_f"], e["best_v"], e["n_evals"]) for e in h]  # noqa: E731
+        assert key(done["runs"][name]["history"]) == key(ref["runs"][name]["history"])
+
+
+def test_prerequisites_and_bad_input_are_named(tmp_path):
+    ws = _ws(tmp_path)
+    with pytest.raises(DesignError, match="survey"):
+        studies.module("training").run(ws, Budget())
+    with pytest.raises(DesignError, match="study"):
+        studies.module("nonsense")
+    with pytest.raises(DesignError, match="budget_minutes"):
+        Budget(minutes=-1)
+    rc = tnmjx_main(["study", "training", "--scale", "smoke", "--results", str(tmp_path / "r"),
+                     "--renders", str(tmp_path / "x"), "--quiet"])
+    assert rc == 2
