@@ -102,8 +102,12 @@ def add_paths(scene: mujoco.MjvScene, dashes: np.ndarray, now: np.ndarray, aim: 
     def new(kind, size, pos, rgba):
         g = scene.geoms[scene.ngeom]
         mujoco.mjv_initGeom(g, kind, size, pos, eye, rgba)
+        # mjv_initGeom leaves these to the caller: decoration, no model object, its own segmentation id.
         g.category = mujoco.mjtCatBit.mjCAT_DECOR
+        g.objtype = mujoco.mjtObj.mjOBJ_UNKNOWN
+        g.objid = -1
         g.segid = scene.ngeom
+        g.transparent = bool(rgba[3] < 1)
         scene.ngeom += 1
         return g
 
