@@ -12,8 +12,11 @@ camera at lookat - d f is inside the view when
 
 so the look-at point is the centre of the points' box in camera axes and d
 is the smallest distance that satisfies both for every point, with the
-half-angles' tangents divided by ``margin``.  The chaser and the main tether
-are not framed: they may leave the image.
+half-angles' tangents divided by ``margin``.  Image rows kept for text
+(``reserve``, fractions of the height at the top and bottom) shrink fov_y to
+the free band, and the look-at point moves along u so that the box's centre
+lands in the middle of that band.  The chaser and the main tether are not
+framed: they may leave the image.
 
 ``framing="track"`` smooths the per-frame cameras over ``smooth_s``: the
 look-at point by a moving average, the distance by a moving maximum followed

@@ -55,6 +55,8 @@ def check_trajectory(model: mujoco.MjModel, qpos, t) -> tuple[np.ndarray, np.nda
         raise DesignError("t", f"shape {t.shape} for {qpos.shape[0]} frames", f"({qpos.shape[0]},)")
     if qpos.shape[0] == 0:
         raise DesignError("qpos", "no frames", "at least one frame")
+    if not np.all(np.isfinite(qpos)):
+        raise DesignError("qpos", "non-finite positions", "finite numbers")
     if not (np.all(np.isfinite(t)) and np.all(np.diff(t) > 0)):
         raise DesignError("t", "frame times must be finite and increasing")
     return qpos, t
