@@ -150,6 +150,8 @@ def test_bad_inputs_name_the_field(short_capture, tmp_path):
     assert field(render_frames, model, qpos, t, width=2.5) == "width"
     assert field(render_frames, model, qpos[:, :-1], t) == "qpos"
     assert field(render_frames, model, qpos, t[:-1]) == "t"
+    assert field(render_frames, model, np.where(np.arange(qpos.shape[1]) == 3, np.nan, qpos), t) == "qpos"
+    assert field(render_frames, model, qpos, t[::-1]) == "t"
     assert field(render_frames, model, qpos, t, frames=[len(t)]) == "frames[0]"
     kw = dict(scenario=scenario, mission=mission, shape_model=sm, progress=False)
     assert field(render_outcome, out, design, tmp_path, times=(0.0, -1.0), **kw) == "times[1]"
