@@ -2,7 +2,6 @@
 
 Subcommands:
     models   write the 12 net-shape models to a folder and validate them
-    main     the default job run by ``make run``
     design   print a design (``baseline`` or a JSON file) as a table
     simulate simulate the capture mission of a design and print the outcome
     sample   write N designs to CSV (Sobol, Latin hypercube, random or grid)
@@ -10,6 +9,8 @@ Subcommands:
     store    export or describe an evaluation store
     train    train the GNN-NavCo recommender on a subgraph data set
     render   simulate a design and write key frames (PNG) and a video (mp4)
+    study    run a study of the studies/ package (or a pipeline) and write its report
+    main     the main job: model family + the default study
 """
 
 from __future__ import annotations
@@ -93,6 +94,9 @@ def _cmd_simulate(args) -> int:
 
 
 def _cmd_main(args) -> int:
+    """The main job: the model family, then the default study (baseline capture + quick optimizer comparison)."""
+    import studies
+    from studies.common import Budget, Workspace, get_scale
     from tnmjx.design import N_COMBINATIONS, N_CONTINUOUS, baseline
     from tnmjx.model.validate import format_reports, write_models
 
@@ -101,17 +105,26 @@ def _cmd_main(args) -> int:
           "(5 thrusters x 3 materials x 12 net shapes)")
     b = baseline()
     print(f"  baseline design: combination {b.combination} ({b.shape.name}), L_net {b['L_net']} m")
-    reports = write_models(args.out, mjx_step=True, progress=True)
+    reports = write_models(args.out, mjx_step=args.mjx_step, progress=True)
     print(format_reports(reports))
-    print(f"\nall {len(reports)} shape models compile in MuJoCo {__import__('mujoco').__version__}, "
-          f"take a finite mj_step and a finite jitted mjx.step; written to {Path(args.out).resolve()}")
+    print(f"\nall {len(reports)} shape models compile in MuJoCo {__import__('mujoco').__version__} and take a "
+          f"finite mj_step; written to {Path(args.out).resolve()}")
 
-    from tnmjx.design import reference_scenario
-    from tnmjx.sim import REFERENCE, SimConfig, simulate
-
-    print("\nbaseline capture in the reference scenario (C engine, reference fidelity):")
-    out = simulate(b.shape, [b], reference_scenario(), SimConfig(fidelity=REFERENCE), progress=True)
-    print(format_outcome(b, out))
+    ws = Workspace(get_scale(args.scale))
+    budget = Budget(args.budget_minutes)
+    print(f"\nthe default study at scale {args.scale}: baseline capture, survey, GNN training, optimizer comparison, "
+          "design table, renders")
+    results = studies.run("default", ws, budget)
+    print(f"\ndefault study ({budget.elapsed / 60:.1f} min):")
+    for res in results:
+        state = "complete" if res.get("complete") else "incomplete"
+        print(f"  {res['name']:<9} {state:<10} {res.get('progress', '')}")
+    base = results[0]
+    if base.get("complete"):
+        o = base["outcome"]
+        print(f"\nbaseline: success {o['success']}, fuel {o['fuel']:.5f} kg, I_CQI {o['cqi']:.3f}, "
+              f"N_L {o['n_locked']}/12")
+    print(f"reports: {ws.results}/<study>/{args.scale}/report.md; renders: {ws.renders}/{args.scale}/")
     return 0
 
 
@@ -145,8 +158,15 @@ def build_parser() -> argparse.ArgumentParser:
     add_recommend_commands(sub)
     add_render_commands(sub)
 
-    p = sub.add_parser("main", help="the default job (make run)")
-    p.add_argument("--out", default="models")
+    from studies.cli import add_commands as add_study_commands
+
+    add_study_commands(sub)
+
+    p = sub.add_parser("main", help="the default job (make run): model family + the default study")
+    p.add_argument("--out", default="models", help="where the shape models are written")
+    p.add_argument("--scale", default="quick", choices=("smoke", "quick", "paper"), help="scale of the default study")
+    p.add_argument("--budget-minutes", type=float, default=None, help="stop the study cleanly after this long")
+    p.add_argument("--mjx-step", action="store_true", help="also take one jitted mjx.step per model (slow)")
     p.set_defaults(func=_cmd_main)
     return parser
 
