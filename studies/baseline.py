@@ -7,6 +7,7 @@ rendered: key frames at t = 0, 10, 18, 25 s and the end, and an mp4.
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 from studies.common import Budget, Report, Workspace, capture, fmt, main_for, read_json, scale_note, write_json
@@ -19,6 +20,14 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     from tnmjx.design import catalogue
 
     budget = Budget() if budget is None else budget
+    started = time.monotonic()
+    path = ws.study_dir(NAME) / "results.json"
+    if path.is_file():  # one deterministic mission: a finished run with its frames is not redone
+        old = read_json(path)
+        if old.get("complete") and all(Path(f).is_file() for f in old["renders"]["frames"]):
+            plot(ws)
+            report(ws, started)
+            return old
     d = baseline()
     res = capture(ws, NAME, d, "baseline")
     limits = {
@@ -27,9 +36,9 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     }
     res.update(name=NAME, scale=ws.scale.name, complete=True, progress="1 of 1 missions",
                thread_limits=limits)
-    write_json(ws.study_dir(NAME) / "results.json", res)
+    write_json(path, res)
     plot(ws)
-    report(ws, budget)
+    report(ws, started)
     return res
 
 
@@ -59,11 +68,11 @@ def plot(ws: Workspace) -> list[Path]:
     return [path]
 
 
-def report(ws: Workspace, budget: Budget | None = None) -> Path:
+def report(ws: Workspace, started: float | None = None) -> Path:
     res = read_json(ws.study_dir(NAME) / "results.json")
     o = res["outcome"]
     rep = Report("Baseline capture", ws, NAME)
-    rep.status(res["complete"], res["progress"], budget)
+    rep.status(res["complete"], res["progress"], started)
     rep.para(scale_note(ws.scale) + " The baseline design of SPEC section 6 (thruster 1, material 1, "
              "N_k = 11, K_cls = 1, L_net = 22 m, L_ct = 2.414 m, m_MU = 2 kg) in the reference scenario.")
     rep.heading("Outcome")

@@ -286,15 +286,16 @@ class Report:
         self.ws, self.study = ws, study
         self.lines: list[str] = [f"# {title}", ""]
 
-    def status(self, complete: bool, progress: str, budget: Budget | None = None) -> None:
+    def status(self, complete: bool, progress: str, started: float | None = None) -> None:
+        """The status line; ``started``: ``time.monotonic()`` at the start of this run of the study."""
         if complete:
             self.para(f"**Status: complete** ({progress}).")
         else:
             self.para(f"**Status: incomplete** -- {progress}. The wall-clock budget ran out; run "
                       f"`tnmjx study {self.study} --scale {self.ws.scale.name}` again to resume "
                       "(nothing finished is simulated twice).")
-        if budget is not None:
-            self.para(f"Wall time of this run: {budget.elapsed / 60:.1f} min.")
+        if started is not None:
+            self.para(f"Wall time of this run: {(time.monotonic() - started) / 60:.1f} min.")
 
     def heading(self, text: str, level: int = 2) -> None:
         self.lines += ["#" * level + " " + text, ""]

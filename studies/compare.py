@@ -21,6 +21,7 @@ second evaluation total that adds the data set's missions, as the study does.
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -117,6 +118,7 @@ def _record(result, evaluator) -> dict:
 
 def run(ws: Workspace, budget: Budget | None = None) -> dict:
     budget = Budget() if budget is None else budget
+    started = time.monotonic()
     require_complete(ws, "training")
     sc = ws.scale
     beta, beta_source = ws.beta()
@@ -153,7 +155,7 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
            "pop": sc.pop, "max_iter": sc.max_iter}
     write_json(path, res)
     plot(ws)
-    report(ws, budget)
+    report(ws, started)
     return res
 
 
@@ -195,11 +197,11 @@ def plot(ws: Workspace) -> list[Path]:
     return [p]
 
 
-def report(ws: Workspace, budget: Budget | None = None) -> Path:
+def report(ws: Workspace, started: float | None = None) -> Path:
     res = read_json(ws.study_dir(NAME) / "results.json")
     sc = ws.scale
     rep = Report("Optimizer comparison: GNN-aided vs integer-coded MDPSO", ws, NAME)
-    rep.status(res["complete"], res["progress"], budget)
+    rep.status(res["complete"], res["progress"], started)
     rep.para(scale_note(sc) + f" Population {sc.pop}, at most {sc.max_iter} iterations (the initial population "
              f"is iteration 1), SPEC's stopping rules, MDPSO's constrained defaults; both runs from the same seeded "
              f"initial population. beta = {fmt(res['beta'])} ({res['beta_source']}).")

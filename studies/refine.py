@@ -9,6 +9,7 @@ ratchet locks).  Reports whether each optimum improved and by how much.
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +36,7 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     from tnmjx.optimize import refine_design
 
     budget = Budget() if budget is None else budget
+    started = time.monotonic()
     cmp_res = require_complete(ws, "compare")
     sc = ws.scale
     beta, beta_source = ws.beta()
@@ -73,7 +75,7 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
            "beta_source": beta_source}
     write_json(path, res)
     plot(ws)
-    report(ws, budget)
+    report(ws, started)
     return res
 
 
@@ -109,11 +111,11 @@ def plot(ws: Workspace) -> list[Path]:
     return [p]
 
 
-def report(ws: Workspace, budget: Budget | None = None) -> Path:
+def report(ws: Workspace, started: float | None = None) -> Path:
     res = read_json(ws.study_dir(NAME) / "results.json")
     sc = ws.scale
     rep = Report("SQP refinement of both optima", ws, NAME)
-    rep.status(res["complete"], res["progress"], budget)
+    rep.status(res["complete"], res["progress"], started)
     rep.para(scale_note(sc) + f" SLSQP (scipy) inside the variable bounds, at most {sc.sqp_maxiter} iterations, "
              f"forward differences with step {sc.sqp_step:g} in normalised coordinates; combination frozen.")
     rows = []

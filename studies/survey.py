@@ -12,6 +12,7 @@ training data set with that beta for the training study.
 from __future__ import annotations
 
 import dataclasses
+import time
 from pathlib import Path
 
 import numpy as np
@@ -51,6 +52,7 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     from tnmjx.recommend import build_dataset, design_objective, load_dataset, save_dataset
 
     budget = Budget() if budget is None else budget
+    started = time.monotonic()
     sc = ws.scale
     raw_path, train_path = dataset_paths(ws)
     n_total = sc.survey_subgraphs * sc.survey_nodes
@@ -72,7 +74,7 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
                "progress": f"{n_sub} of {sc.survey_subgraphs} subgraphs saved, {n_stored} missions in the store "
                            f"(of {n_total} in the data set)"}
         write_json(ws.study_dir(NAME) / "results.json", res)
-        report(ws, budget)
+        report(ws, started)
         return res
     designs = designs_of(ds)
     out = ev(designs)  # every one is in the store now: no simulation
@@ -102,7 +104,7 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
            "mission_wall_s_median": float(np.median(r.wall_time))}
     write_json(ws.study_dir(NAME) / "results.json", res)
     plot(ws)
-    report(ws, budget)
+    report(ws, started)
     return res
 
 
@@ -167,11 +169,11 @@ def plot(ws: Workspace) -> list[Path]:
     return out
 
 
-def report(ws: Workspace, budget: Budget | None = None) -> Path:
+def report(ws: Workspace, started: float | None = None) -> Path:
     res = read_json(ws.study_dir(NAME) / "results.json")
     sc = ws.scale
     rep = Report("Design-space survey", ws, NAME)
-    rep.status(res["complete"], res["progress"], budget)
+    rep.status(res["complete"], res["progress"], started)
     rep.para(scale_note(sc) + f" {sc.survey_subgraphs} subgraphs x {sc.survey_nodes} distinct combinations, "
              "each subgraph with one random continuous vector (SPEC section 8's data set, seeded plan).")
     if not res["complete"]:

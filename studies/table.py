@@ -10,6 +10,7 @@ from what the study describes.
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 from studies.common import (
@@ -39,6 +40,7 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     from tnmjx.design import Design
 
     budget = Budget() if budget is None else budget
+    started = time.monotonic()
     base = require_complete(ws, "baseline")
     cmp_res = require_complete(ws, "compare")
     ref_path = Path(ws.results) / "refine" / ws.scale.name / "results.json"
@@ -82,7 +84,7 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
            "compare_complete": cmp_res["complete"]}
     write_json(ws.study_dir(NAME) / "results.json", res)
     plot(ws)
-    report(ws, budget)
+    report(ws, started)
     return res
 
 
@@ -114,7 +116,7 @@ def plot(ws: Workspace) -> list[Path]:
     return [p]
 
 
-def report(ws: Workspace, budget: Budget | None = None) -> Path:
+def report(ws: Workspace, started: float | None = None) -> Path:
     from studies.compare import LABELS, RUNS
     from tnmjx.design import Design, variables
 
@@ -122,7 +124,7 @@ def report(ws: Workspace, budget: Budget | None = None) -> Path:
     cols = res["columns"]
     names = ["baseline", *RUNS]
     rep = Report("Design table: baseline and optima", ws, NAME)
-    rep.status(res["complete"], res["progress"], budget)
+    rep.status(res["complete"], res["progress"], started)
     rep.para(scale_note(ws.scale))
     if not res["compare_complete"]:
         rep.para("The optimizer comparison has not finished: the optima below are the best designs found so far.")

@@ -10,6 +10,7 @@ run with the scale's ``lambda_used`` (SPEC default 0.003).
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 from studies.common import (
@@ -43,6 +44,7 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     from tnmjx.recommend import TrainConfig, load_dataset, train
 
     budget = Budget() if budget is None else budget
+    started = time.monotonic()
     require_complete(ws, "survey")
     sc = ws.scale
     ds = load_dataset(dataset_paths(ws)[1])
@@ -76,7 +78,7 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
            "dataset": {"subgraphs": ds.n_subgraphs, "nodes": ds.n_nodes, "beta": ds.metadata.get("beta")}}
     write_json(path, res)
     plot(ws)
-    report(ws, budget)
+    report(ws, started)
     return res
 
 
@@ -118,10 +120,10 @@ def plot(ws: Workspace) -> list[Path]:
     return [p]
 
 
-def report(ws: Workspace, budget: Budget | None = None) -> Path:
+def report(ws: Workspace, started: float | None = None) -> Path:
     res = read_json(ws.study_dir(NAME) / "results.json")
     rep = Report("Recommender training (GNN-NavCo)", ws, NAME)
-    rep.status(res["complete"], res["progress"], budget)
+    rep.status(res["complete"], res["progress"], started)
     sc = ws.scale
     ds = res.get("dataset", {})
     rep.para(scale_note(sc) + f" Data set: the survey's {ds.get('subgraphs')} subgraphs x {ds.get('nodes')} "
