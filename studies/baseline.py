@@ -24,7 +24,7 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     path = ws.study_dir(NAME) / "results.json"
     if path.is_file():  # one deterministic mission: a finished run with its frames is not redone
         old = read_json(path)
-        if old.get("complete") and all(Path(f).is_file() for f in old["renders"]["frames"]):
+        if old.get("complete") and all(ws.result_file(f).is_file() for f in old["renders"]["frames"]):
             plot(ws)
             report(ws, started)
             return old
@@ -112,9 +112,10 @@ def report(ws: Workspace, started: float | None = None) -> Path:
     if frames:
         rep.heading("Renders")
         for f, t in zip(frames, res["renders"]["frame_times"], strict=True):
-            rep.figure(Path(f), f"t = {fmt(t, 3)} s")
+            rep.figure(ws.result_file(f), f"t = {fmt(t, 3)} s")
         if res["renders"]["video"]:
-            rep.para(f"Video of the whole capture: `{res['renders']['video']}` (not committed).")
+            rep.para(f"Video of the whole capture: `{ws.render_file(res['renders']['video'])}` (videos are not "
+                     "committed; rerun the study to write it).")
     return rep.write()
 
 

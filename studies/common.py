@@ -170,6 +170,14 @@ class Workspace:
     def render_dir(self, study: str) -> Path:
         return Path(self.renders) / self.scale.name / study
 
+    def result_file(self, rel: str) -> Path:
+        """A path stored in a results.json relative to the results root (key frames)."""
+        return Path(self.results) / rel
+
+    def render_file(self, rel: str) -> Path:
+        """A path stored in a results.json relative to the renders root (videos)."""
+        return Path(self.renders) / rel
+
     @property
     def state_dir(self) -> Path:
         """The evaluation store, the data set, the GNN checkpoints and the optimizer checkpoints."""
@@ -430,7 +438,13 @@ def render(ws: Workspace, study: str, design, outcomes, name: str) -> dict:
     for p in res.key_frames:
         dst = keep / f"{name}_{Path(p).name}"
         shutil.copyfile(p, dst)
-        kept.append(str(dst))
-    return {"frames": kept, "rendered": [str(p) for p in res.key_frames],
-            "video": None if res.video is None else str(res.video), "frame_times": [float(t) for t in res.key_times],
-            "render_wall_s": float(res.render_seconds)}
+        kept.append(str(dst.relative_to(ws.results)))
+    # paths relative to the results and renders roots, so a results.json stays valid in another checkout
+    return {"frames": kept, "rendered": [_relative(p, ws.renders) for p in res.key_frames],
+            "video": None if res.video is None else _relative(res.video, ws.renders),
+            "frame_times": [float(t) for t in res.key_times], "render_wall_s": float(res.render_seconds)}
+
+
+def _relative(path, root) -> str:
+    path, root = Path(path).resolve(), Path(root).resolve()
+    return str(path.relative_to(root)) if path.is_relative_to(root) else str(path)

@@ -152,7 +152,7 @@ def report(ws: Workspace, started: float | None = None) -> Path:
                         (f"optimum ({LABELS[res['best']]})", res["optimum_capture"])):
         rr = shot["renders"]
         for f, t in zip(rr["frames"], rr["frame_times"], strict=True):
-            rep.figure(Path(f), f"{label}, t = {fmt(t, 3)} s")
+            rep.figure(ws.result_file(f), f"{label}, t = {fmt(t, 3)} s")
 
     rep.heading("Where tnmjx differs from the study")
     c = res["compare"]

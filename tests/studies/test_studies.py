@@ -130,10 +130,10 @@ def test_table_and_renders(pipeline):
     from PIL import Image
 
     for shot in (res["baseline_renders"], res["optimum_capture"]["renders"]):
-        assert shot["frames"] and shot["video"] and Path(shot["video"]).is_file()
+        assert shot["frames"] and shot["video"] and ws.render_file(shot["video"]).is_file()
         assert shot["frame_times"][0] == 0.0
         for f in shot["frames"]:
-            img = np.asarray(Image.open(f).convert("RGB"), dtype=float)
+            img = np.asarray(Image.open(ws.result_file(f)).convert("RGB"), dtype=float)
             assert img.shape[:2] == (ws.scale.height, ws.scale.width)
             assert img.std() > 10.0, f  # not a blank frame
 
