@@ -30,11 +30,16 @@ def module(name: str):
 
 def run(name: str, ws, budget) -> list[dict]:
     """Run one study or a pipeline; a pipeline stops at the first study that does not finish."""
+    from studies.common import write_index
+
     names = PIPELINES.get(name, (name,))
     results = []
-    for n in names:
-        res = module(n).run(ws, budget)
-        results.append(res)
-        if not res.get("complete"):
-            break
+    try:
+        for n in names:
+            res = module(n).run(ws, budget)
+            results.append(res)
+            if not res.get("complete"):
+                break
+    finally:
+        write_index(ws.results)
     return results

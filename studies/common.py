@@ -448,3 +448,28 @@ def render(ws: Workspace, study: str, design, outcomes, name: str) -> dict:
 def _relative(path, root) -> str:
     path, root = Path(path).resolve(), Path(root).resolve()
     return str(path.relative_to(root)) if path.is_relative_to(root) else str(path)
+
+
+def write_index(results: Path) -> Path:
+    """``<results>/README.md``: every study's report per scale, with its status and progress."""
+    results = Path(results)
+    lines = ["# Study results", "",
+             "Written by `tnmjx study`; each report says whether its study finished and, if not, how far it got.",
+             "", "| study | scale | status | progress | report |", "|---|---|---|---|---|"]
+    from studies import STUDIES
+
+    for study in STUDIES:
+        for scale in SCALES:
+            path = results / study / scale / "results.json"
+            if not path.is_file():
+                continue
+            res = read_json(path)
+            state = "complete" if res.get("complete") else "incomplete"
+            lines.append(f"| {study} | {scale} | {state} | {res.get('progress', '')} | "
+                         f"[report]({study}/{scale}/report.md) |")
+    out = results / "README.md"
+    results.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name("README.md.tmp")
+    tmp.write_text("\n".join(lines) + "\n")
+    os.replace(tmp, out)
+    return out

@@ -50,6 +50,7 @@ def test_pipeline_runs_every_study_to_a_report(pipeline):
         report = (ws.study_dir(name) / "report.md").read_text()
         assert report.startswith("# ") and "Status: complete" in report
         # every figure the report links exists
+        assert f"[report]({name}/smoke/report.md)" in (ws.results / "README.md").read_text()
         for line in report.splitlines():
             if line.startswith("!["):
                 target = line[line.index("](") + 2:-1]
