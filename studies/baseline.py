@@ -101,11 +101,12 @@ def report(ws: Workspace, started: float | None = None) -> Path:
     ])
     unlocked = [i + 1 for i, lk in enumerate(o["locked"]) if not lk]
     if unlocked:
-        rep.para(f"Segments not locked: {', '.join(map(str, unlocked))}. The closing winch holds each segment "
-                 "at its stall force; a segment locks when it has been reeled to its lock length. At reference "
-                 "fidelity the baseline's last segment stalls before it locks, so by SPEC section 5 the capture "
-                 "does not count as a success although the debris is wrapped; the same design at a tenth of the "
-                 "thread stiffness locks all twelve (see the README, Simulation).")
+        rep.para(f"Segments not locked: {', '.join(map(str, unlocked))}. The closing winch pulls each segment "
+                 "with a force capped at its stall force, and a segment locks once it has been reeled to its lock "
+                 f"length; {len(unlocked)} segment(s) stalled before locking, so by SPEC section 5 the capture "
+                 "does not count as a success" + (" although the debris is inside the net." if o["inside"] else ".")
+                 + " At a tenth of the thread stiffness (the PRODUCTION fidelity) the same design locks all "
+                 "twelve (README, Simulation): the result is sensitive to the thread model.")
     for p in ws.study_dir(NAME).glob("closing_segments.png"):
         rep.figure(p, "Closing-segment tensions at the end of the mission; green = locked")
     frames = res["renders"]["frames"]
