@@ -7,10 +7,23 @@ rendered: key frames at t = 0, 10, 18, 25 s and the end, and an mp4.
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 
-from studies.common import Budget, Report, Workspace, capture, fmt, main_for, read_json, scale_note, write_json
+from studies.common import (
+    Budget,
+    Report,
+    Workspace,
+    capture,
+    finish,
+    fmt,
+    main_for,
+    pyplot,
+    read_json,
+    save_figure,
+    scale_note,
+)
 
 NAME = "baseline"
 
@@ -36,18 +49,12 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     }
     res.update(name=NAME, scale=ws.scale.name, complete=True, progress="1 of 1 missions",
                thread_limits=limits)
-    write_json(path, res)
-    plot(ws)
-    report(ws, started)
-    return res
+    return finish(ws, sys.modules[__name__], res, started)
 
 
 def plot(ws: Workspace) -> list[Path]:
     """The segment-lock and closing-tension figure of the baseline capture."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     import numpy as np
 
     res = read_json(ws.study_dir(NAME) / "results.json")
@@ -61,10 +68,7 @@ def plot(ws: Workspace) -> list[Path]:
     ax.set_xlabel("closing segment")
     ax.set_ylabel("tension at the end, N")
     ax.set_title(f"baseline: {o['n_locked']}/12 segments locked (green), I_CQI {o['cqi']:.3f}")
-    fig.tight_layout()
-    path = ws.study_dir(NAME) / "closing_segments.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    path = save_figure(fig, ws.study_dir(NAME) / "closing_segments.png")
     return [path]
 
 

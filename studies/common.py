@@ -473,3 +473,32 @@ def write_index(results: Path) -> Path:
     tmp.write_text("\n".join(lines) + "\n")
     os.replace(tmp, out)
     return out
+
+
+# ---------------------------------------------------------------------------
+# figures and the end of a run
+# ---------------------------------------------------------------------------
+def pyplot():
+    """matplotlib's pyplot on the non-interactive Agg backend (studies run without a display)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save_figure(fig, path: Path) -> Path:
+    """Lay out, write (PNG, 120 dpi) and close a figure."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    pyplot().close(fig)
+    return Path(path)
+
+
+def finish(ws: Workspace, study, res: dict, started: float | None) -> dict:
+    """Write a study's ``results.json``, redraw its figures and write its report; returns ``res``."""
+    write_json(ws.study_dir(study.NAME) / "results.json", res)
+    study.plot(ws)
+    study.report(ws, started)
+    return res

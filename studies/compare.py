@@ -21,6 +21,7 @@ second evaluation total that adds the data set's missions, as the study does.
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 
@@ -31,10 +32,13 @@ from studies.common import (
     Report,
     Workspace,
     design_row,
+    finish,
     fmt,
     main_for,
+    pyplot,
     read_json,
     require_complete,
+    save_figure,
     scale_note,
     write_json,
 )
@@ -153,18 +157,12 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     res = {"name": NAME, "scale": sc.name, "complete": len(done) == len(RUNS), "progress": "; ".join(parts),
            "runs": runs, "beta": beta, "beta_source": beta_source, "n_dataset": n_dataset,
            "pop": sc.pop, "max_iter": sc.max_iter}
-    write_json(path, res)
-    plot(ws)
-    report(ws, started)
-    return res
+    return finish(ws, sys.modules[__name__], res, started)
 
 
 def plot(ws: Workspace) -> list[Path]:
     """Best objective against iterations and against function evaluations, both runs."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     res = read_json(ws.study_dir(NAME) / "results.json")
     runs = res.get("runs", {})
@@ -190,10 +188,7 @@ def plot(ws: Workspace) -> list[Path]:
         ax.set_yscale("log")
         ax.legend(fontsize=8)
     fig.suptitle("MDPSO convergence (dotted: iteration of convergence)")
-    fig.tight_layout()
-    p = ws.study_dir(NAME) / "convergence.png"
-    fig.savefig(p, dpi=120)
-    plt.close(fig)
+    p = save_figure(fig, ws.study_dir(NAME) / "convergence.png")
     return [p]
 
 

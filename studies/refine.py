@@ -9,6 +9,7 @@ ratchet locks).  Reports whether each optimum improved and by how much.
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 
@@ -18,10 +19,13 @@ from studies.common import (
     Budget,
     Report,
     Workspace,
+    finish,
     fmt,
     main_for,
+    pyplot,
     read_json,
     require_complete,
+    save_figure,
     scale_note,
     write_json,
 )
@@ -73,18 +77,12 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     res = {"name": NAME, "scale": sc.name, "complete": n_done == len(RUNS),
            "progress": f"{n_done} of {len(RUNS)} optima refined", "runs": runs, "beta": beta,
            "beta_source": beta_source}
-    write_json(path, res)
-    plot(ws)
-    report(ws, started)
-    return res
+    return finish(ws, sys.modules[__name__], res, started)
 
 
 def plot(ws: Workspace) -> list[Path]:
     """The change of each continuous variable (normalised by its range), per optimum."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     from tnmjx.design import variables
 
@@ -104,10 +102,7 @@ def plot(ws: Workspace) -> list[Path]:
     ax.axhline(0, color="k", lw=0.5)
     ax.legend(fontsize=8)
     fig.suptitle("SQP refinement: change of the continuous variables")
-    fig.tight_layout()
-    p = ws.study_dir(NAME) / "refinement.png"
-    fig.savefig(p, dpi=120)
-    plt.close(fig)
+    p = save_figure(fig, ws.study_dir(NAME) / "refinement.png")
     return [p]
 
 

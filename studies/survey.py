@@ -12,6 +12,7 @@ training data set with that beta for the training study.
 from __future__ import annotations
 
 import dataclasses
+import sys
 import time
 from pathlib import Path
 
@@ -21,9 +22,12 @@ from studies.common import (
     Budget,
     Report,
     Workspace,
+    finish,
     fmt,
     main_for,
+    pyplot,
     read_json,
+    save_figure,
     scale_note,
     write_json,
 )
@@ -102,10 +106,7 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
            "beta": beta, "beta_source": source, "rows": rows,
            "n_subgraphs": sc.survey_subgraphs, "n_nodes": sc.survey_nodes,
            "mission_wall_s_median": float(np.median(r.wall_time))}
-    write_json(ws.study_dir(NAME) / "results.json", res)
-    plot(ws)
-    report(ws, started)
-    return res
+    return finish(ws, sys.modules[__name__], res, started)
 
 
 def _table(res: dict) -> dict[str, np.ndarray]:
@@ -115,10 +116,7 @@ def _table(res: dict) -> dict[str, np.ndarray]:
 
 def plot(ws: Workspace) -> list[Path]:
     """Per-subgraph objective range and median; fuel against thruster, material, N_k and K_cls."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     res = read_json(ws.study_dir(NAME) / "results.json")
     if not res.get("complete"):
@@ -138,10 +136,7 @@ def plot(ws: Workspace) -> list[Path]:
     ax.set_ylabel("objective f_MU")
     ax.set_title(f"objective spread per subgraph (beta = {res['beta']:.3g})")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    p = ws.study_dir(NAME) / "subgraph_range.png"
-    fig.savefig(p, dpi=120)
-    plt.close(fig)
+    p = save_figure(fig, ws.study_dir(NAME) / "subgraph_range.png")
     out.append(p)
 
     fig, axes = plt.subplots(1, 4, figsize=(12, 3.4), sharey=True)
@@ -161,10 +156,7 @@ def plot(ws: Workspace) -> list[Path]:
         ax.set_xlabel(attr)
     axes[0].set_ylabel("fuel, kg (green: success, red: failure)")
     fig.suptitle("fuel against the combination's attributes")
-    fig.tight_layout()
-    p = ws.study_dir(NAME) / "fuel_vs_attributes.png"
-    fig.savefig(p, dpi=120)
-    plt.close(fig)
+    p = save_figure(fig, ws.study_dir(NAME) / "fuel_vs_attributes.png")
     out.append(p)
     return out
 

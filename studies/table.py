@@ -10,6 +10,7 @@ from what the study describes.
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 
@@ -19,12 +20,14 @@ from studies.common import (
     Workspace,
     capture,
     design_row,
+    finish,
     fmt,
     main_for,
+    pyplot,
     read_json,
     require_complete,
+    save_figure,
     scale_note,
-    write_json,
 )
 
 NAME = "table"
@@ -82,18 +85,12 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
                                                                  "n_evals_with_dataset", "wall_s")}
                        for n in RUNS},
            "compare_complete": cmp_res["complete"]}
-    write_json(ws.study_dir(NAME) / "results.json", res)
-    plot(ws)
-    report(ws, started)
-    return res
+    return finish(ws, sys.modules[__name__], res, started)
 
 
 def plot(ws: Workspace) -> list[Path]:
     """Fuel and objective of the three designs."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     from studies.compare import RUNS
 
@@ -109,10 +106,7 @@ def plot(ws: Workspace) -> list[Path]:
     axes[1].set_yscale("log")
     for ax in axes:
         ax.set_xticks(range(len(names)), [cols[n]["label"] for n in names], rotation=15, fontsize=8)
-    fig.tight_layout()
-    p = ws.study_dir(NAME) / "designs.png"
-    fig.savefig(p, dpi=120)
-    plt.close(fig)
+    p = save_figure(fig, ws.study_dir(NAME) / "designs.png")
     return [p]
 
 

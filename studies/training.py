@@ -10,6 +10,7 @@ run with the scale's ``lambda_used`` (SPEC default 0.003).
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 
@@ -17,10 +18,13 @@ from studies.common import (
     Budget,
     Report,
     Workspace,
+    finish,
     fmt,
     main_for,
+    pyplot,
     read_json,
     require_complete,
+    save_figure,
     scale_note,
     write_json,
 )
@@ -76,18 +80,12 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     res = {"name": NAME, "scale": sc.name, "complete": n_done == len(sc.lambdas),
            "progress": f"{n_done} of {len(sc.lambdas)} training runs", "runs": runs,
            "dataset": {"subgraphs": ds.n_subgraphs, "nodes": ds.n_nodes, "beta": ds.metadata.get("beta")}}
-    write_json(path, res)
-    plot(ws)
-    report(ws, started)
-    return res
+    return finish(ws, sys.modules[__name__], res, started)
 
 
 def plot(ws: Workspace) -> list[Path]:
     """Edge loss, cycle loss and sign accuracy per epoch, one line per lambda_cycle."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     res = read_json(ws.study_dir(NAME) / "results.json")
     runs = res.get("runs", {})
@@ -113,10 +111,7 @@ def plot(ws: Workspace) -> list[Path]:
     axes[1].set_yscale("symlog", linthresh=1e-6)
     axes[2].legend(fontsize=8)
     fig.suptitle("GNN-NavCo training (dashed: best checkpoint)")
-    fig.tight_layout()
-    p = ws.study_dir(NAME) / "training_curves.png"
-    fig.savefig(p, dpi=120)
-    plt.close(fig)
+    p = save_figure(fig, ws.study_dir(NAME) / "training_curves.png")
     return [p]
 
 
