@@ -56,15 +56,18 @@ class TrainedModel:
         span = np.where(self.feature_hi > self.feature_lo, self.feature_hi - self.feature_lo, 1.0)
         return (np.asarray(z, dtype=float) - self.feature_lo) / span
 
+    def _inputs(self, z: np.ndarray, u: np.ndarray, normalized: bool) -> tuple[torch.Tensor, torch.Tensor]:
+        zn = torch.as_tensor(np.asarray(z, dtype=float) if normalized else self.normalize_features(z),
+                             dtype=torch.float32)
+        return zn, torch.as_tensor(np.asarray(u, dtype=float), dtype=torch.float32)
+
     def edge_flow(self, z: np.ndarray, u: np.ndarray, *, normalized: bool = False) -> np.ndarray:
-        """Predicted differences f_hat(i, j; X) in objective units.
+        """Predicted differences f_hat(i, j; X) in objective units (the network's ``forward``).
 
         Shapes: z (B, n, k) raw features (or normalised with ``normalized=True``),
         u (B, n_x) normalised contexts -> (B, n, n), antisymmetric.
         """
-        zn = torch.as_tensor(np.asarray(z, dtype=float) if normalized else self.normalize_features(z),
-                             dtype=torch.float32)
-        ut = torch.as_tensor(np.asarray(u, dtype=float), dtype=torch.float32)
+        zn, ut = self._inputs(z, u, normalized)
         b, n = zn.shape[0], zn.shape[1]
         # the pair decoder's activations are (B, n, n, width): chunks of ~8k pairs stay in cache (3x faster on CPU)
         step = max(1, _PAIRS_PER_CHUNK // max(1, n * n))
@@ -73,11 +76,26 @@ class TrainedModel:
                 torch.zeros(0, n, n)
         return out.numpy().astype(float) * self.f_scale
 
-    def node_scores(self, z: np.ndarray, u: np.ndarray, *, normalized: bool = False) -> np.ndarray:
+    def node_scores(self, z: np.ndarray, u: np.ndarray, *, normalized: bool = False, fast: bool = True,
+                    precision: str = "float32", compiled: bool = False) -> np.ndarray:
         """Least-squares node scores Phi (B, n) (lower is better); see :func:`~tnmjx.recommend.least_squares_scores`.
 
-        Shapes: z (B, n, k), u (B, n_x) -> (B, n).
+        Args:
+            z: (B, n, k) raw features (normalised with ``normalized=True``).
+            u: (B, n_x) normalised contexts.
+            fast: use :meth:`EdgeFlowNet.node_potentials <tnmjx.recommend.model.EdgeFlowNet.node_potentials>`
+                (the same scores to float32 rounding with ``precision="float32"``, several times
+                faster); ``False``: the reference, :func:`least_squares_scores` of :meth:`edge_flow`.
+                The network in training mode always takes the reference.
+            precision, compiled: options of the fast path (``"bfloat16"`` GEMMs, ``torch.compile``).
+
+        Returns:
+            (B, n) float64 scores in objective units, zero mean per row.
         """
+        if fast and not self.net.training:
+            zn, ut = self._inputs(z, u, normalized)
+            phi = self.net.node_potentials(zn, ut, precision=precision, compiled=compiled)
+            return phi.numpy().astype(float) * self.f_scale
         from tnmjx.recommend.recommender import least_squares_scores
 
         return least_squares_scores(self.edge_flow(z, u, normalized=normalized))

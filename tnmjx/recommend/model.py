@@ -188,10 +188,7 @@ class EdgeFlowNet(nn.Module):
         generator: torch.Generator | None = None,
     ) -> torch.Tensor:
         """f_hat (B, n, n), exactly antisymmetric; see the class docstring."""
-        if z.ndim != 3 or z.shape[-1] != self.config.n_features:
-            raise DesignError("z", f"wrong shape {tuple(z.shape)}", f"(B, n, {self.config.n_features})")
-        if x.ndim != 2 or x.shape != (z.shape[0], self.config.n_context):
-            raise DesignError("x", f"wrong shape {tuple(x.shape)}", f"({z.shape[0]}, {self.config.n_context})")
+        self._check_inputs(z, x)
         e = self.encode(z, x, mask, generator)
         g = self.pair_scores(e, x, generator)
         f = g - g.transpose(1, 2)
@@ -199,3 +196,170 @@ class EdgeFlowNet(nn.Module):
             mf = mask.to(f.dtype)
             f = f * mf.unsqueeze(2) * mf.unsqueeze(1)
         return f
+
+    def _check_inputs(self, z: torch.Tensor, x: torch.Tensor) -> None:
+        if z.ndim != 3 or z.shape[-1] != self.config.n_features:
+            raise DesignError("z", f"wrong shape {tuple(z.shape)}", f"(B, n, {self.config.n_features})")
+        if x.ndim != 2 or x.shape != (z.shape[0], self.config.n_context):
+            raise DesignError("x", f"wrong shape {tuple(x.shape)}", f"({z.shape[0]}, {self.config.n_context})")
+
+    @torch.inference_mode()
+    def node_potentials(
+        self, z: torch.Tensor, x: torch.Tensor, *, precision: str = "float32", compiled: bool = False,
+        pairs_per_chunk: int | None = None,
+    ) -> torch.Tensor:
+        r"""Least-squares node scores :math:`\Phi_i = \frac1n \sum_j \hat f(i, j)` (B, n); eval mode, no mask.
+
+        The function ``forward`` followed by the row mean computes (what
+        :meth:`TrainedModel.node_scores <tnmjx.recommend.checkpoint.TrainedModel.node_scores>`
+        returned before), rewritten for speed; with ``precision="float32"`` it equals that
+        reference to float32 rounding (about 1e-6 relative):
+
+        - encoder: with :math:`S = \sum_j h_j` the neighbour mean is :math:`(S - h_i)/(n-1)`, so
+          :math:`W_s h_i + W_n \bar h_i = (W_s - W_n/(n-1)) h_i + W_n S/(n-1)`: one GEMM per layer on
+          the nodes plus one on the (B, hidden) sums; the input layer on :math:`[z, x]` is split
+          into a node and a context term (no concatenation);
+        - decoder: the first layer on :math:`[e_i, e_j, x]` is evaluated per node
+          (:math:`a_i = A e_i + C x + c`, :math:`b_j = B e_j`, the embedding layer folded into A and B)
+          and broadcast-added, :math:`d^0_{ij} = \mathrm{SiLU}(a_i + b_j)`; the residual blocks run
+          in place on chunks of whole subgraphs (about ``pairs_per_chunk`` pairs) that stay in cache;
+        - scores: :math:`\sum_j \hat f(i, j) = \sum_j g_{ij} - \sum_j g_{ji}
+          = w^\top (\sum_j d_{ij} - \sum_j d_{ji})`, so the output layer is applied to two
+          (B, n, width) sums instead of all n^2 pairs; its bias cancels, and so does the diagonal
+          :math:`g_{ii}`, which is in both sums (:math:`\hat f(i, i) = 0`).
+
+        Args:
+            z: (B, n, k) normalised node features.
+            x: (B, n_x) contexts in [0, 1].
+            precision: ``"float32"`` (exact rewrite) or ``"bfloat16"``: the decoder's residual-block
+                GEMMs take bfloat16 operands, activations and the residual stream stay float32 (the
+                semantics of CPU autocast; not exact: about 1e-3 relative on the scores).
+            compiled: run the pair decoder of every full chunk through ``torch.compile`` (inductor,
+                C++ on CPU; one compilation per chunk shape and precision, seconds, cached for the
+                process; the last, shorter chunk runs eagerly).  Falls back to eager if compilation
+                fails.
+            pairs_per_chunk: decoder pairs per chunk (default :data:`PAIRS_PER_CHUNK`, or
+                :data:`PAIRS_PER_COMPILED_CHUNK` when compiled); at least one subgraph.
+
+        Returns:
+            (B, n) float32 scores in the network's unit (lower is better).
+
+        Raises:
+            DesignError: wrong shapes, unknown precision, or the network is in training mode
+                (dropout is not applied here; use ``forward``).
+        """
+        if self.training:
+            raise DesignError("node_potentials", "called in training mode", "net.eval() first")
+        if precision not in _GEMM_DTYPES:
+            raise DesignError("precision", f"unknown precision {precision!r}", ", ".join(_GEMM_DTYPES))
+        self._check_inputs(z, x)
+        c = self.config
+        z = z.to(torch.float32).contiguous()
+        x = x.to(torch.float32).contiguous()
+        b, n, k = z.shape
+        if b == 0 or n == 0:
+            return torch.zeros(b, n)
+        # encoder
+        w_in = self.inp.weight
+        h = torch.matmul(z, w_in[:, :k].t()).add_(torch.addmm(self.inp.bias, x, w_in[:, k:].t()).unsqueeze(1))
+        inv = 1.0 / max(n - 1, 1)
+        for s_lin, n_lin, x_lin, norm in zip(self.self_lin, self.nb_lin, self.ctx_lin, self.norms, strict=True):
+            w_nb = n_lin.weight * inv
+            ctx = torch.addmm(s_lin.bias + n_lin.bias + x_lin.bias, x, x_lin.weight.t())
+            ctx = torch.addmm(ctx, h.sum(dim=1), w_nb.t())
+            upd = torch.matmul(h, (s_lin.weight - w_nb).t()).add_(ctx.unsqueeze(1))
+            upd = nn.functional.layer_norm(upd, norm.normalized_shape, norm.weight, norm.bias, norm.eps)
+            h = h.add_(nn.functional.silu(upd, inplace=True))
+        # decoder, first layer per node: a_i = A (W_e h_i + b_e) + C x + c, b_j = B (W_e h_j + b_e)
+        w = c.decoder_width
+        w_ab = torch.cat([self.dec_i.weight, self.dec_j.weight])
+        ab = torch.matmul(h, (w_ab @ self.emb.weight).t()).add_(w_ab @ self.emb.bias)
+        a = ab[..., :w].add_(torch.addmm(self.dec_i.bias, x, self.dec_x.weight.t()).unsqueeze(1))
+        bj = ab[..., w:]
+        gd = _GEMM_DTYPES[precision]
+        blocks = [(blk.weight.t().to(gd).contiguous(), blk.bias.to(gd)) for blk in self.dec_blocks]
+        per_chunk = pairs_per_chunk or (PAIRS_PER_COMPILED_CHUNK if compiled else PAIRS_PER_CHUNK)
+        step = min(b, max(1, int(per_chunk) // (n * n)))
+        diff = torch.empty(b, n, w)
+        fn = _compiled_pair_chunk() if compiled else None
+        bufs = None
+        for s in range(0, b, step):
+            e = min(s + step, b)
+            if fn is not None and e - s == step:
+                try:
+                    diff[s:e] = fn(a[s:e], bj[s:e], *(t for wb in blocks for t in wb))
+                    continue
+                except Exception as exc:  # inductor needs a working C++ compiler; eager is always correct
+                    fn = _compile_failed(exc)
+            if bufs is None:
+                bufs = _chunk_buffers(step * n * n, w, gd)
+            _pair_chunk_eager(a[s:e], bj[s:e], blocks, bufs, diff[s:e])
+        return torch.matmul(diff, self.dec_out.weight[0]).mul_(1.0 / n)
+
+
+#: Decoder pairs per chunk of the eager :meth:`EdgeFlowNet.node_potentials`: the (pairs, width)
+#: float32 activation buffers of ~4k pairs stay in a 2 MB L2 cache.
+PAIRS_PER_CHUNK = 4096
+#: Decoder pairs per chunk of the compiled path (fewer, larger calls amortise the call overhead).
+PAIRS_PER_COMPILED_CHUNK = 9000
+_GEMM_DTYPES = {"float32": torch.float32, "bfloat16": torch.bfloat16}
+
+
+def _chunk_buffers(rows: int, w: int, gemm_dtype: torch.dtype) -> tuple[torch.Tensor, ...]:
+    """Preallocated (rows, w) buffers: residual stream (float32), block output, GEMM operand (bf16 only)."""
+    d = torch.empty(rows, w)
+    t = torch.empty(rows, w, dtype=gemm_dtype)
+    lo = torch.empty(rows, w, dtype=gemm_dtype) if gemm_dtype != torch.float32 else None
+    return d, t, lo
+
+
+def _pair_chunk_eager(a: torch.Tensor, bj: torch.Tensor, blocks, bufs, out: torch.Tensor) -> None:
+    """Eager, in place: out (c, n, w) = sum_j d_ij - sum_j d_ji for the chunk's subgraphs."""
+    c, n, w = a.shape
+    rows = c * n * n
+    d2, t, lo = (None if buf is None else buf[:rows] for buf in bufs)
+    d = d2.view(c, n, n, w)
+    torch.add(a[:, :, None, :], bj[:, None, :, :], out=d)
+    nn.functional.silu(d, inplace=True)
+    for wt, bias in blocks:
+        if lo is not None:
+            lo.copy_(d2)
+        torch.addmm(bias, d2 if lo is None else lo, wt, out=t)
+        nn.functional.silu(t, inplace=True)
+        d2.add_(t)
+    torch.sub(d.sum(dim=2), d.sum(dim=1), out=out)
+
+
+def _pair_chunk(a: torch.Tensor, bj: torch.Tensor, *blocks: torch.Tensor) -> torch.Tensor:
+    """Functional form of :func:`_pair_chunk_eager` for ``torch.compile``; blocks = (W_0^T, b_0, W_1^T, ...)."""
+    c, n, w = a.shape
+    d = nn.functional.silu(a[:, :, None, :] + bj[:, None, :, :]).reshape(c * n * n, w)
+    for i in range(0, len(blocks), 2):
+        wt, bias = blocks[i], blocks[i + 1]
+        d = d + nn.functional.silu(torch.addmm(bias, d.to(wt.dtype), wt))
+    d = d.reshape(c, n, n, w)
+    return d.sum(dim=2) - d.sum(dim=1)
+
+
+_COMPILED: dict = {}
+
+
+def _compiled_pair_chunk():
+    """The process-wide compiled :func:`_pair_chunk` (None once compilation has failed).
+
+    Shapes and dtypes are static (``dynamic=False``): torch.compile keeps one compiled graph per
+    chunk shape and precision (up to ``torch._dynamo.config.recompile_limit`` of them, 8 by default;
+    beyond that dynamo runs the function eagerly).
+    """
+    if "fn" not in _COMPILED:
+        _COMPILED["fn"] = torch.compile(_pair_chunk, dynamic=False)
+    return _COMPILED["fn"]
+
+
+def _compile_failed(exc: Exception) -> None:
+    import warnings
+
+    warnings.warn(f"torch.compile of the pair decoder failed ({type(exc).__name__}: {exc}); running eagerly",
+                  RuntimeWarning, stacklevel=3)
+    _COMPILED["fn"] = None
+    return None

@@ -132,6 +132,10 @@ class GNNRecommender:
         k_near: neighbourhood size.
         groups: attribute column groups (:data:`TETHERNET_GROUPS` for the tether-net).
         base: index of the first combination (1 for the tether-net catalogue, 0 for psig20).
+        precision: ``"float32"`` (exact) or ``"bfloat16"`` GEMMs in the pair decoder
+            (see :meth:`tnmjx.recommend.model.EdgeFlowNet.node_potentials`).
+        compiled: run the pair decoder through ``torch.compile`` (seconds of compilation on the
+            first call per subgraph size and precision).
     """
 
     model: TrainedModel
@@ -143,6 +147,8 @@ class GNNRecommender:
     k_near: int = 20
     groups: tuple[tuple[int, ...], ...] | None = None
     base: int = 1
+    precision: str = "float32"
+    compiled: bool = False
     neighbours: np.ndarray = dataclasses.field(init=False, repr=False)
     z_norm: np.ndarray = dataclasses.field(init=False, repr=False)
 
@@ -153,6 +159,8 @@ class GNNRecommender:
         if z.ndim != 2 or z.shape[1] != cfg.n_features:
             raise DesignError("features", f"shape {z.shape} for a model of {cfg.n_features} features",
                               f"(K, {cfg.n_features})")
+        if self.precision not in ("float32", "bfloat16"):
+            raise DesignError("precision", f"unknown precision {self.precision!r}", "float32, bfloat16")
         if lo.shape != (cfg.n_context,) or hi.shape != lo.shape or np.any(hi <= lo):
             raise DesignError("bounds", f"shapes {lo.shape}, {hi.shape} for {cfg.n_context} continuous variables",
                               f"({cfg.n_context},) each with upper > lower")
@@ -176,7 +184,8 @@ class GNNRecommender:
 
     def rank(self, x: np.ndarray, nodes: np.ndarray) -> np.ndarray:
         """Scores Phi (P, n) of 0-based ``nodes`` (P, n) under physical contexts x (P, n_x)."""
-        return self.model.node_scores(self.z_norm[nodes], self.context(x), normalized=True)
+        return self.model.node_scores(self.z_norm[nodes], self.context(x), normalized=True,
+                                      precision=self.precision, compiled=self.compiled)
 
     def __call__(self, x: np.ndarray, cached: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         nodes = self.subgraphs(cached, rng)
