@@ -48,8 +48,9 @@ class ModelConfig:
         n_layers: message-passing layers (SPEC: 3).
         decoder_layers: linear layers of the residual decoder, input and output included (SPEC: 5).
         decoder_width: width of the decoder.  Not fixed by the SPEC; the decoder runs on all
-            n^2 pairs, so its width sets the recommender's latency (64 keeps 100 x 30-node
-            subgraphs near 20 ms on a 2-core CPU; 128 is about 4x slower).
+            n^2 pairs, so its width sets the recommender's latency (100 x 30-node subgraphs, one
+            thread, fast path: 64 about 40 ms, 32 about 20 ms, 128 about 3x the time of 64; see
+            ``benchmarks/results/bench_gnn.json``).
         dropout: dropout probability in encoder and decoder (SPEC: 0.3).
     """
 
@@ -297,10 +298,12 @@ class EdgeFlowNet(nn.Module):
         return torch.matmul(diff, self.dec_out.weight[0]).mul_(1.0 / n)
 
 
-#: Decoder pairs per chunk of the eager :meth:`EdgeFlowNet.node_potentials`: the (pairs, width)
-#: float32 activation buffers of ~4k pairs stay in a 2 MB L2 cache.
-PAIRS_PER_CHUNK = 4096
-#: Decoder pairs per chunk of the compiled path (fewer, larger calls amortise the call overhead).
+#: Decoder pairs per chunk of the eager :meth:`EdgeFlowNet.node_potentials` (3 subgraphs of 30):
+#: the (pairs, width) float32 buffers stay in a 2 MB L2 cache; 1,800 to 4,096 were equally fast
+#: with one thread, 9,000 was 15 % slower.
+PAIRS_PER_CHUNK = 3000
+#: Decoder pairs per chunk of the compiled path (10 subgraphs of 30): fewer, larger calls amortise
+#: the call overhead (with bfloat16, 9,000 was 10 % faster than 3,600 and 25 % faster than 1,800).
 PAIRS_PER_COMPILED_CHUNK = 9000
 _GEMM_DTYPES = {"float32": torch.float32, "bfloat16": torch.bfloat16}
 
