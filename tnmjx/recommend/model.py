@@ -49,7 +49,7 @@ class ModelConfig:
         decoder_layers: linear layers of the residual decoder, input and output included (SPEC: 5).
         decoder_width: width of the decoder.  Not fixed by the SPEC; the decoder runs on all
             n^2 pairs, so its width sets the recommender's latency (100 x 30-node subgraphs, one
-            thread, fast path: 64 about 40 ms, 32 about 20 ms, 128 about 3x the time of 64; see
+            thread, fast path: 64 about 40 ms, 32 about 20 ms, 128 about 2.7x the time of 64; see
             ``benchmarks/results/bench_gnn.json``).
         dropout: dropout probability in encoder and decoder (SPEC: 0.3).
     """
