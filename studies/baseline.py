@@ -83,7 +83,7 @@ def report(ws: Workspace, started: float | None = None) -> Path:
     rep.table(["quantity", "value"], [
         ["success", o["success"]],
         ["fuel, kg", o["fuel"]],
-        ["objective f_MU", o["objective"]],
+        [f"objective f_MU (beta = {fmt(o.get('beta'))})", o["objective"]],
         ["I_CQI (success needs <= 2.5)", o["cqi"]],
         ["locked closing segments N_L", f"{o['n_locked']} / 12"],
         ["failure", o["failure"]],

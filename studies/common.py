@@ -411,6 +411,7 @@ def capture(ws: Workspace, study: str, design, name: str, *, frame_rate: float =
     beta, _ = ws.beta()
     row["objective"] = float(objective(out.fuel, out.cqi, out.n_locked, out.success,
                                        ObjectiveConfig(beta=beta, cqi_limit=sim.mission.cqi_success))[0])
+    row["beta"] = float(beta)
     row["locked"] = [bool(v) for v in out.locked[0]]
     row["closing_tension"] = [float(v) for v in out.closing_tension[0]]
     row["timestep"] = float(out.timestep)
