@@ -35,9 +35,12 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     budget = Budget() if budget is None else budget
     started = time.monotonic()
     path = ws.study_dir(NAME) / "results.json"
-    if path.is_file():  # one deterministic mission: a finished run with its frames is not redone
+    if path.is_file():  # one deterministic mission: a finished run with its frames and video is not redone
         old = read_json(path)
-        if old.get("complete") and all(ws.result_file(f).is_file() for f in old["renders"]["frames"]):
+        r = old.get("renders", {})
+        have = all(ws.result_file(f).is_file() for f in r.get("frames", ())) and (
+            not ws.scale.video or (r.get("video") is not None and ws.render_file(r["video"]).is_file()))
+        if old.get("complete") and have:
             plot(ws)
             report(ws, started)
             return old
