@@ -94,8 +94,8 @@ SCALES: dict[str, Scale] = {
     "smoke": Scale(name="smoke", t_end=0.3, survey_subgraphs=2, survey_nodes=4, epochs=3, patience=0,
                    pop=4, max_iter=2, n_sn=4, sqp_maxiter=1, width=160, height=120),
     # minutes: the full mission at reference fidelity with small budgets (the default study, `make run`)
-    "quick": Scale(name="quick", survey_subgraphs=3, survey_nodes=6, epochs=150, patience=50,
-                   pop=4, max_iter=3, n_sn=6, sqp_maxiter=1, width=640, height=480),
+    "quick": Scale(name="quick", survey_subgraphs=3, survey_nodes=4, epochs=150, patience=50,
+                   pop=4, max_iter=3, n_sn=4, sqp_maxiter=1, width=640, height=480),
     # hours: the study's sizes
     "paper": Scale(name="paper"),
 }
