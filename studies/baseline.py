@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 from studies.common import (
+    REPO_DIR,
     Budget,
     Report,
     Workspace,
@@ -122,8 +123,10 @@ def report(ws: Workspace, started: float | None = None) -> Path:
         for f, t in zip(frames, res["renders"]["frame_times"], strict=True):
             rep.figure(ws.result_file(f), f"t = {fmt(t, 3)} s")
         if res["renders"]["video"]:
-            rep.para(f"Video of the whole capture: `{ws.render_file(res['renders']['video'])}` (videos are not "
-                     "committed; rerun the study to write it).")
+            video = ws.render_file(res["renders"]["video"]).resolve()
+            shown = video.relative_to(REPO_DIR) if video.is_relative_to(REPO_DIR) else video
+            rep.para(f"Video of the whole capture: `{shown}` (videos are not committed; rerun the study to "
+                     "write it).")
     return rep.write()
 
 
