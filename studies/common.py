@@ -399,13 +399,11 @@ def capture(ws: Workspace, study: str, design, name: str, *, frame_rate: float =
     per-segment lock flags, the physics step, the wall time, and the rendered
     key frames and video (paths relative to the repository where possible).
     """
-    import dataclasses as dc
-
     from tnmjx.design import reference_scenario
     from tnmjx.evaluate import ObjectiveConfig, objective
     from tnmjx.sim import simulate
 
-    sim = dc.replace(ws.scale.sim_config(), frame_rate=frame_rate)
+    sim = dataclasses.replace(ws.scale.sim_config(), frame_rate=frame_rate)
     out = simulate(design.shape, [design], reference_scenario(), sim, progress=ws.progress)
     row = out.row(0)
     beta, _ = ws.beta()
