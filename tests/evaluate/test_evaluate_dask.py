@@ -59,3 +59,28 @@ def test_local_dask_and_resumed_are_identical(tmp_path):
         assert res.keys == local.keys
         assert (res.objective == local.objective).all() and (res.fuel == local.fuel).all()
         assert (res.failure == local.failure).all()
+
+
+def test_local_cluster_serves_http_on_a_free_loopback_port():
+    """The scheduler's HTTP server (no dashboard) binds 127.0.0.1 on a free port, not the default 8787."""
+    import socket
+    import warnings
+
+    from tnmjx.evaluate.dask_backend import DaskBackend
+
+    held = socket.socket()
+    try:
+        held.bind(("127.0.0.1", 8787))
+    except OSError:
+        held.close()
+        held = None  # 8787 is taken already: the same situation the test sets up
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            with DaskBackend(EvaluateConfig(sim=SHORT, workers=1)) as backend:
+                http = backend.cluster.scheduler.http_server
+                assert http.address == "127.0.0.1" and http.port != 8787
+        assert not [w for w in caught if "already in use" in str(w.message)]
+    finally:
+        if held is not None:
+            held.close()

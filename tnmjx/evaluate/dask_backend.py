@@ -74,8 +74,12 @@ class DaskBackend:
             except OSError as exc:
                 raise TnmjxError(f"scheduler: cannot connect to {self.config.scheduler!r}: {exc}") from None
         else:
+            # The scheduler opens an HTTP server (health and metrics routes) even without the
+            # dashboard, on port 8787 unless told otherwise: a free port on 127.0.0.1 instead, so a
+            # second cluster on the machine neither collides nor warns.
             self.cluster = LocalCluster(n_workers=self.config.workers, threads_per_worker=1, processes=True,
-                                        host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR)
+                                        host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR,
+                                        scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
             self.client = Client(self.cluster)
         self.client.register_plugin(ShapeModelPlugin(), name=PLUGIN_NAME)
         return self
