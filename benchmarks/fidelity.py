@@ -7,6 +7,12 @@ step on a subset.  Candidate production settings are compared with it on
 thrusters, the baseline included): success label, fuel (within 2 %), I_CQI
 (within 10 % or 0.1 absolute), and the tension-failure label.
 
+One candidate is the reference itself with the debris started 1 micrometre
+off (``reference, debris +1 um``): no modelling choice can agree with the
+reference better than the reference agrees with itself under a perturbation
+far below any physical uncertainty, so its row is the noise floor of each
+criterion (the capture's final shape is sensitive to its initial state).
+
 Writes benchmarks/results/fidelity.json and a Markdown table
 benchmarks/results/fidelity.md.
 
@@ -16,6 +22,7 @@ benchmarks/results/fidelity.md.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -28,10 +35,14 @@ from tnmjx.model import build_shape
 from tnmjx.sim import Fidelity, SimConfig, simulate
 
 OUT = Path(__file__).resolve().parent / "results"
+#: The reference scenario with the debris moved 1 micrometre along x (the noise-floor candidate).
+NUDGED = dataclasses.replace(reference_scenario(), r_D=tuple(np.add(reference_scenario().r_D, (1e-6, 0.0, 0.0))))
+#: label -> (fidelity, scenario); scenario None is the reference scenario.
 CANDIDATES = {
-    "k/10, stable dt": Fidelity(name="k10_stable", stiffness_scale=0.1),
-    "k/10, dt 1e-3": Fidelity(name="k10_dt1e-3", stiffness_scale=0.1, timestep=1e-3),
-    "k/4, stable dt": Fidelity(name="k4_stable", stiffness_scale=0.25),
+    "k/10, stable dt": (Fidelity(name="k10_stable", stiffness_scale=0.1), None),
+    "k/10, dt 1e-3": (Fidelity(name="k10_dt1e-3", stiffness_scale=0.1, timestep=1e-3), None),
+    "k/4, stable dt": (Fidelity(name="k4_stable", stiffness_scale=0.25), None),
+    "reference, debris +1 um": (Fidelity(name="reference"), NUDGED),
 }
 
 
@@ -46,7 +57,7 @@ def validation_set(n: int, seed: int = 0) -> list[Design]:
     return designs
 
 
-def run(designs, fidelity, batch=8):
+def run(designs, fidelity, batch=8, scenario=None):
     rows = [None] * len(designs)
     by_shape = {}
     for i, d in enumerate(designs):
@@ -56,7 +67,8 @@ def run(designs, fidelity, batch=8):
         for k in range(0, len(ids), batch):
             chunk = ids[k : k + batch]
             t0 = time.perf_counter()
-            out = simulate(sm, [designs[i] for i in chunk], reference_scenario(), SimConfig(fidelity=fidelity))
+            out = simulate(sm, [designs[i] for i in chunk], scenario or reference_scenario(),
+                           SimConfig(fidelity=fidelity))
             wall = (time.perf_counter() - t0) / len(chunk)
             for j, i in enumerate(chunk):
                 rows[i] = {**out.row(j), "wall_per_mission": wall, "timestep": out.timestep}
@@ -108,13 +120,14 @@ def main():
             half.append({"fuel_rel": (h["fuel"] - r["fuel"]) / r["fuel"], "label_same": h["success"] == r["success"],
                          "cqi_abs": h["cqi"] - r["cqi"], "failure_same": h["failure"] == r["failure"]})
         result["reference_half_dt"] = {"rows": half_rows, "comparison": half}
-    for label, fid in CANDIDATES.items():
+    for label, (fid, scenario) in CANDIDATES.items():
         stored = old_candidates.get(label)
-        if stored is not None and stored["fidelity"] == fid.to_dict():
+        scen = None if scenario is None else scenario.to_dict()
+        if stored is not None and stored["fidelity"] == fid.to_dict() and stored.get("scenario") == scen:
             print("reusing the stored runs of", label)
             rows = stored["rows"]
         else:
-            rows = run(designs, fid)
+            rows = run(designs, fid, scenario=scenario)
         cmp = [compare(r, p) for r, p in zip(ref, rows, strict=True)]
         valid = [c for c, r in zip(cmp, ref, strict=True) if r["failure"] == "none"]
         summary = {
@@ -125,7 +138,8 @@ def main():
             "median_wall_per_mission": float(np.median([r["wall_per_mission"] for r in rows])),
             "median_wall_per_mission_reference": float(np.median([r["wall_per_mission"] for r in ref])),
         }
-        result["candidates"][label] = {"fidelity": fid.to_dict(), "rows": rows, "comparison": cmp, "summary": summary}
+        result["candidates"][label] = {"fidelity": fid.to_dict(), "scenario": scen, "rows": rows, "comparison": cmp,
+                                       "summary": summary}
         print(label, json.dumps(summary, indent=1))
         write(result, designs, half)
 
@@ -139,6 +153,10 @@ def write(result, designs, half):
         lines += ["Reference convergence (half step, first designs): max |fuel change| "
                   f"{max(abs(h['fuel_rel']) for h in half):.2%}, labels unchanged: "
                   f"{sum(h['label_same'] for h in half)}/{len(half)}", ""]
+    if any(scen is not None for scen in (c.get("scenario") for c in result["candidates"].values())):
+        lines += ["The row `reference, debris +1 um` is the reference against itself with the debris started "
+                  "1 micrometre off: the noise floor of each criterion. A criterion that the reference meets on "
+                  "fewer designs than the contract asks for cannot be met by any setting.", ""]
     lines += ["| candidate | success label | tension label | fuel within 2 % | I_CQI within tol | s/mission | "
               "ref s/mission |", "|---|---|---|---|---|---|---|"]
     for label, c in result["candidates"].items():

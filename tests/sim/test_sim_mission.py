@@ -182,3 +182,21 @@ def test_outcome_does_not_depend_on_the_batch(baseline_shape):
     for key, value in alone.row(0).items():
         other = batch.row(2)[key]
         assert value == other or (value != value and other != other), key
+
+
+def test_concatenate_keeps_the_longest_failure_label():
+    """Sub-batches whose failure arrays differ in string width merge without truncation."""
+    from tnmjx.sim.mission import Outcomes, concatenate
+
+    def part(failure):
+        b = len(failure)
+        z, i = np.zeros(b), np.zeros(b, int)
+        return Outcomes(fuel=z, cqi=z, n_locked=i, success=np.zeros(b, bool), failure=np.array(failure),
+                        failure_time=z, failed_thread=i - 1, peak_tension=np.zeros((b, 4)), V_n=z, S_n=z, q_n=z,
+                        inside=np.zeros(b, bool), first_contact=z, locked=np.zeros((b, 12), bool),
+                        closing_tension=np.zeros((b, 12)), wall_time=1.0, timestep=1e-4, dt_bound=z)
+
+    merged = concatenate([(np.array([0, 2]), part(["none", "none"])), (np.array([1]), part(["tension"]))], 3)
+    assert list(merged.failure) == ["none", "tension", "none"]
+    merged = concatenate([(np.array([1]), part(["numerical"])), (np.array([0]), part(["none"]))], 2)
+    assert list(merged.failure) == ["none", "numerical"]

@@ -272,8 +272,10 @@ def concatenate(parts: list[tuple[np.ndarray, Outcomes]], n: int) -> Outcomes:
     for f in dataclasses.fields(Outcomes):
         if f.name in ("wall_time", "timestep", "trajectory"):
             continue
-        first = getattr(parts[0][1], f.name)
-        out = np.empty((n,) + first.shape[1:], dtype=first.dtype)
+        values = [getattr(o, f.name) for _, o in parts]
+        # the widest dtype of the parts: a part's failure array is "<U4" when all its rollouts
+        # ended "none", and a "tension" from another part would be cut to "tens" in it
+        out = np.empty((n,) + values[0].shape[1:], dtype=np.result_type(*values))
         for ids, o in parts:
             out[ids] = getattr(o, f.name)
         fields[f.name] = out
