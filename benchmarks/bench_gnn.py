@@ -10,8 +10,8 @@
       - ``fast``: :meth:`EdgeFlowNet.node_potentials` (exact rewrite, float32; the default);
       - ``fast_bf16``: the same with bfloat16 GEMMs in the pair decoder;
       - ``compiled`` / ``compiled_bf16``: the pair decoder through ``torch.compile``.
-    All variants run interleaved in one process (a round = one call of each),
-    so background load hits them alike; medians and interquartile ranges over
+    All variants of one thread count run interleaved in one process (a round =
+    one call of each), so background load hits them alike; medians and interquartile ranges over
     ``--reps`` rounds, the ratio is reference median / variant median at the
     same width and thread count.  Latency does not depend on the weights, so
     untrained networks are timed.
@@ -127,12 +127,18 @@ def latency(widths: tuple[int, ...], threads: tuple[int, ...], reps: int, varian
         case["first_call_s"] = time.perf_counter() - t
         for _ in range(2):
             case["reco"](x, cached, rng)
-    for _ in range(reps):
-        for case in cases:
-            torch.set_num_threads(case["threads"])
-            t = time.perf_counter()
+    # rounds interleave the variants of one thread count; the thread count changes only between
+    # blocks of rounds (torch.set_num_threads rebuilds the thread pool, which would be timed too)
+    for th in threads:
+        same = [case for case in cases if case["threads"] == th]
+        torch.set_num_threads(th)
+        for case in same:
             case["reco"](x, cached, rng)
-            case["times"].append(time.perf_counter() - t)
+        for _ in range(reps):
+            for case in same:
+                t = time.perf_counter()
+                case["reco"](x, cached, rng)
+                case["times"].append(time.perf_counter() - t)
     torch.set_num_threads(torch_threads)
     runs = []
     for case in cases:
