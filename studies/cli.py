@@ -8,6 +8,19 @@ from __future__ import annotations
 import argparse
 
 
+def summary(title: str, results: list[dict], ws, *, reports: bool = True) -> str:
+    """The per-study lines printed after a pipeline: name, complete or not, progress (and report path)."""
+    lines = [f"\n{title}:"]
+    for res in results:
+        state = "complete" if res.get("complete") else "incomplete"
+        lines.append(f"  {res['name']:<9} {state:<10} {res.get('progress', '')}")
+        if reports:
+            lines.append(f"  {'':<9} report: {ws.study_dir(res['name']) / 'report.md'}")
+    if results and not results[-1].get("complete"):
+        lines.append("  stopped by the budget; run the same command again to resume")
+    return "\n".join(lines)
+
+
 def _cmd_study(args) -> int:
     import studies
     from studies.common import Budget, workspace_from
@@ -15,13 +28,7 @@ def _cmd_study(args) -> int:
     ws = workspace_from(args)
     budget = Budget(args.budget_minutes)
     results = studies.run(args.name, ws, budget)
-    print(f"\n{args.name} at scale {ws.scale.name} ({budget.elapsed / 60:.1f} min):")
-    for res in results:
-        state = "complete" if res.get("complete") else "incomplete"
-        report = ws.study_dir(res["name"]) / "report.md"
-        print(f"  {res['name']:<9} {state:<10} {res.get('progress', '')}\n  {'':<9} report: {report}")
-    if results and not results[-1].get("complete"):
-        print("  stopped by the budget; run the same command again to resume")
+    print(summary(f"{args.name} at scale {ws.scale.name} ({budget.elapsed / 60:.1f} min)", results, ws))
     return 0
 
 

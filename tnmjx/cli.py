@@ -96,6 +96,7 @@ def _cmd_simulate(args) -> int:
 def _cmd_main(args) -> int:
     """The main job: the model family, then the default study (baseline capture + quick optimizer comparison)."""
     import studies
+    from studies.cli import summary
     from studies.common import Budget, Workspace, get_scale
     from tnmjx.design import N_COMBINATIONS, N_CONTINUOUS, baseline
     from tnmjx.model.validate import format_reports, write_models
@@ -115,10 +116,7 @@ def _cmd_main(args) -> int:
     print(f"\nthe default study at scale {args.scale}: baseline capture, survey, GNN training, optimizer comparison, "
           "design table, renders")
     results = studies.run("default", ws, budget)
-    print(f"\ndefault study ({budget.elapsed / 60:.1f} min):")
-    for res in results:
-        state = "complete" if res.get("complete") else "incomplete"
-        print(f"  {res['name']:<9} {state:<10} {res.get('progress', '')}")
+    print(summary(f"default study ({budget.elapsed / 60:.1f} min)", results, ws, reports=False))
     base = results[0]
     if base.get("complete"):
         o = base["outcome"]
