@@ -95,7 +95,12 @@ class Fidelity:
             ``dt_safety``.  Either way the step is rounded down so that a
             control period is a whole number of steps.
         dt_safety: safety factor on the stability bound.
-        integrator: MuJoCo integrator name.
+        integrator: MuJoCo integrator name.  The implicit ones do not lift the
+            step limit of the threads: MuJoCo keeps only the blocks of the
+            velocity derivative (qDeriv) that lie within one kinematic tree
+            (``MjModel.nD``; two knots joined by a thread give 3 entries a
+            row, none across), so the knot-to-knot coupling of a thread's
+            damping stays explicit, and stiffness is never implicit.
     """
 
     name: str = "reference"
