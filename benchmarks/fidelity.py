@@ -36,7 +36,8 @@ from tnmjx.sim import Fidelity, SimConfig, simulate
 
 OUT = Path(__file__).resolve().parent / "results"
 #: The reference scenario with the debris moved 1 micrometre along x (the noise-floor candidate).
-NUDGED = dataclasses.replace(reference_scenario(), r_D=tuple(np.add(reference_scenario().r_D, (1e-6, 0.0, 0.0))))
+_REFERENCE = reference_scenario()
+NUDGED = dataclasses.replace(_REFERENCE, r_D=tuple(np.add(_REFERENCE.r_D, (1e-6, 0.0, 0.0))))
 #: label -> (fidelity, scenario); scenario None is the reference scenario.
 CANDIDATES = {
     "k/10, stable dt": (Fidelity(name="k10_stable", stiffness_scale=0.1), None),
@@ -153,7 +154,7 @@ def write(result, designs, half):
         lines += ["Reference convergence (half step, first designs): max |fuel change| "
                   f"{max(abs(h['fuel_rel']) for h in half):.2%}, labels unchanged: "
                   f"{sum(h['label_same'] for h in half)}/{len(half)}", ""]
-    if any(scen is not None for scen in (c.get("scenario") for c in result["candidates"].values())):
+    if any(c.get("scenario") is not None for c in result["candidates"].values()):
         lines += ["The row `reference, debris +1 um` is the reference against itself with the debris started "
                   "1 micrometre off: the noise floor of each criterion. A criterion that the reference meets on "
                   "fewer designs than the contract asks for cannot be met by any setting.", ""]

@@ -179,6 +179,7 @@ def test_outcome_does_not_depend_on_the_batch(baseline_shape):
     alone = simulate(baseline_shape, [a], reference_scenario(), cfg)
     batch = simulate(baseline_shape, [c, b, a], reference_scenario(), cfg)
     assert len(set(np.round(batch.dt_bound, 8))) == 3, "three different stability bounds"
+    assert alone.failure.dtype == batch.failure.dtype == np.dtype("U9"), "failure labels never truncated"
     for key, value in alone.row(0).items():
         other = batch.row(2)[key]
         assert value == other or (value != value and other != other), key

@@ -45,6 +45,9 @@ from tnmjx.sim.config import REFERENCE, Fidelity, MissionConfig
 from tnmjx.sim.metrics import capture_quality
 
 FAILURE_NONE, FAILURE_TENSION, FAILURE_NUMERICAL = "none", "tension", "numerical"
+#: dtype of ``Outcomes.failure``: wide enough for every label whatever a batch's rollouts ended in
+#: (``astype(str)`` would give "<U4" to an all-"none" batch, and a merge would cut "tension" to "tens").
+FAILURE_DTYPE = np.dtype(f"U{max(map(len, (FAILURE_NONE, FAILURE_TENSION, FAILURE_NUMERICAL)))}")
 THREAD_CLASS_CODES = {"net": NET, "corner": CORNER, "closing": CLOSING, "tether": TETHER}
 
 
@@ -273,11 +276,10 @@ def concatenate(parts: list[tuple[np.ndarray, Outcomes]], n: int) -> Outcomes:
         if f.name in ("wall_time", "timestep", "trajectory"):
             continue
         values = [getattr(o, f.name) for _, o in parts]
-        # the widest dtype of the parts: a part's failure array is "<U4" when all its rollouts
-        # ended "none", and a "tension" from another part would be cut to "tens" in it
+        # the widest dtype of the parts, so that no part's values are cast down (strings cut)
         out = np.empty((n,) + values[0].shape[1:], dtype=np.result_type(*values))
-        for ids, o in parts:
-            out[ids] = getattr(o, f.name)
+        for (ids, _), v in zip(parts, values, strict=True):
+            out[ids] = v
         fields[f.name] = out
     traj = None
     if all(o.trajectory is not None for _, o in parts):
@@ -483,7 +485,7 @@ def run_mission(
     if record_every is not None:
         traj = Trajectory(np.array(frames_t), np.stack(frames_q, axis=1), np.stack(frames_f, axis=1))
     return Outcomes(
-        fuel=fuel, cqi=cqi, n_locked=n_locked, success=success, failure=failure.astype(str),
+        fuel=fuel, cqi=cqi, n_locked=n_locked, success=success, failure=failure.astype(FAILURE_DTYPE),
         failure_time=failure_time, failed_thread=failed_thread, peak_tension=peak, V_n=V_n, S_n=S_n, q_n=q_n,
         inside=inside, first_contact=first_contact, locked=locked,
         closing_tension=np.clip(ea * (length / L_rest - 1.0) + cdamp * rate, 0.0, mission.T_stall),
