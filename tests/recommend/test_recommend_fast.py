@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 import torch
@@ -48,7 +50,8 @@ def test_fast_path_equals_reference_forward(n, b, width, pairs):
 
 def test_fast_path_chunks_do_not_change_the_result():
     net = _random_net(ModelConfig(7, 17), seed=3)
-    z, x = torch.rand(23, 30, 7), torch.rand(23, 17)
+    g = torch.Generator().manual_seed(3)
+    z, x = torch.rand(23, 30, 7, generator=g), torch.rand(23, 17, generator=g)
     whole = net.node_potentials(z, x, pairs_per_chunk=10**9)
     for pairs in (900, 2700, PAIRS_PER_CHUNK):
         torch.testing.assert_close(net.node_potentials(z, x, pairs_per_chunk=pairs), whole, rtol=0, atol=1e-6)
@@ -103,14 +106,31 @@ def test_recommender_picks_the_reference_argmin():
         GNNRecommender(model, feats, variables.LOWER, variables.UPPER, precision="half")
 
 
+#: bfloat16's unit roundoff (8 significant bits, round to nearest even).
+_BF16_U = 2.0**-8
+
+
 def test_compiled_path_equals_eager():
     pytest.importorskip("torch._inductor")
     net = _random_net(ModelConfig(7, 17, decoder_width=32), seed=11)
-    z, x = torch.rand(5, 6, 7), torch.rand(5, 17)  # chunks of 2 subgraphs: two compiled, one eager tail
+    g = torch.Generator().manual_seed(11)
+    # chunks of 2 subgraphs: two compiled, one eager tail
+    z, x = torch.rand(5, 6, 7, generator=g), torch.rand(5, 17, generator=g)
     ref = _reference(net, z, x)
-    for precision, tol in (("float32", 1e-5), ("bfloat16", 2e-2)):
-        eager = net.node_potentials(z, x, precision=precision, pairs_per_chunk=72).double().numpy()
-        comp = net.node_potentials(z, x, precision=precision, compiled=True, pairs_per_chunk=72).double().numpy()
-        scale = max(1.0, float(np.abs(ref).max()))
-        np.testing.assert_allclose(comp, ref, rtol=0, atol=tol * scale)
-        np.testing.assert_allclose(comp, eager, rtol=0, atol=tol * scale)
+    scale = max(1.0, float(np.abs(ref).max()))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # a failed compilation falls back with a warning
+        runs = {(p, c): net.node_potentials(z, x, precision=p, compiled=c, pairs_per_chunk=72).double().numpy()
+                for p in ("float32", "bfloat16") for c in (False, True)}
+    # float32: the compiled graph is the same arithmetic
+    np.testing.assert_allclose(runs["float32", True], ref, rtol=0, atol=1e-5 * scale)
+    np.testing.assert_allclose(runs["float32", True], runs["float32", False], rtol=0, atol=1e-5 * scale)
+    # bfloat16: each path rounds the GEMM operands (inductor may keep a fused intermediate in float32,
+    # eager does not), so compiled and eager differ by rounding, not by arithmetic.  The perturbed
+    # network cancels strongly in sum_j d_ij - sum_j d_ji: both paths are off the float64 reference
+    # by about 3u of its largest score (0.6 % to 2 % over 20 input draws), and the compiled path is
+    # never more than 1.3x the eager path's error.  Bound: 8u, and 1.5x eager.
+    err = {c: np.abs(runs["bfloat16", c] - ref).max() for c in (False, True)}
+    assert err[False] <= 8 * _BF16_U * scale, err
+    assert err[True] <= 8 * _BF16_U * scale, err
+    assert err[True] <= 1.5 * err[False] + 1e-5 * scale, err

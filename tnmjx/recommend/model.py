@@ -234,7 +234,8 @@ class EdgeFlowNet(nn.Module):
             x: (B, n_x) contexts in [0, 1].
             precision: ``"float32"`` (exact rewrite) or ``"bfloat16"``: the decoder's residual-block
                 GEMMs take bfloat16 operands, activations and the residual stream stay float32 (the
-                semantics of CPU autocast; not exact: about 1e-3 relative on the scores).
+                semantics of CPU autocast; not exact: about 2e-3 of the largest score for a trained
+                network, and 1 % to 3 % for random networks whose pair terms cancel strongly).
             compiled: run the pair decoder of every full chunk through ``torch.compile`` (inductor,
                 C++ on CPU; one compilation per chunk shape and precision, seconds, cached for the
                 process; the last, shorter chunk runs eagerly).  Falls back to eager if compilation
