@@ -75,7 +75,9 @@ def check_shape_model(sm: ShapeModel, *, mjx_step: bool = False) -> ShapeReport:
     if not finite:
         raise AssertionError(f"{sm.shape.name}: mj_step gave a non-finite state")
 
-    from mujoco import mjx  # imported late: JAX start-up is slow
+    from tnmjx.model.mjx_import import import_mjx
+
+    mjx = import_mjx()  # imported late: JAX start-up is slow
 
     mx = mjx.put_model(m)
     mjx_finite = None

@@ -16,10 +16,12 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
-from mujoco import mjx
 
 from tnmjx.model.fields import DESIGN_FIELDS, ShapeModel
+from tnmjx.model.mjx_import import import_mjx
 from tnmjx.sim.mission import ChunkResult
+
+mjx = import_mjx()
 
 
 def batched_model(models) -> tuple[mjx.Model, object]:
