@@ -43,15 +43,73 @@ def dataset_paths(ws: Workspace) -> tuple[Path, Path]:
 
 def designs_of(ds) -> list:
     """The designs of every node of a subgraph data set, subgraph-major (as ``design_objective`` builds them)."""
+    return _designs(ds.nodes, ds.x)
+
+
+def _designs(nodes: np.ndarray, x_unit: np.ndarray) -> list:
     from tnmjx.design import Design, variables
 
-    x = variables.denormalize(np.clip(ds.x, 0.0, 1.0))
-    return [Design(tuple(x[s]), int(r) + 1) for s in range(ds.n_subgraphs) for r in ds.nodes[s]]
+    x = variables.denormalize(np.clip(x_unit, 0.0, 1.0))
+    return [Design(tuple(x[s]), int(r) + 1) for s in range(len(nodes)) for r in nodes[s]]
+
+
+def _rows(designs, sub_node, out: dict[str, np.ndarray], f: np.ndarray) -> list[dict]:
+    """One table row per mission: where it sits in the plan, its combination's attributes and its outcome."""
+    rows = []
+    for i, d in enumerate(designs):
+        s, j = sub_node[i]
+        rows.append({"subgraph": int(s), "node": int(j), "combination": d.combination, "thruster": d.thruster.number,
+                     "material": d.material.number, "N_k": d.shape.n_k, "K_cls": d.shape.k_cls,
+                     "fuel": float(out["fuel"][i]), "cqi": float(out["cqi"][i]), "n_locked": int(out["n_locked"][i]),
+                     "success": bool(out["success"][i]), "failure": str(out["failure"][i]), "objective": float(f[i]),
+                     "wall_time": float(out["wall_time"][i])})
+    return rows
+
+
+def _beta(fuel: np.ndarray, success: np.ndarray) -> tuple[float, str]:
+    from tnmjx.evaluate import BETA_DEFAULT, beta_from_fuel
+
+    if np.any(success):
+        return beta_from_fuel(fuel, success), "1.5 x the largest successful fuel mass of the data set"
+    return BETA_DEFAULT, "the documented default: no capture of the data set succeeded"
+
+
+def _stored_so_far(ws: Workspace, ev) -> dict:
+    """The planned missions already in the evaluation store, for the report of an unfinished survey.
+
+    Reads the store only (nothing is simulated).  The plan is the data set's seeded plan, so the
+    stored missions are the first chunks of it (random designs) and the last chunk in part;
+    beta is provisional: 1.5 x the largest successful fuel mass so far.
+    """
+    from tnmjx.design import catalogue
+    from tnmjx.evaluate import objective
+    from tnmjx.evaluate.keys import key_of
+    from tnmjx.recommend.dataset import plan_subgraphs
+
+    sc = ws.scale
+    nodes, x = plan_subgraphs(sc.survey_subgraphs, sc.survey_nodes, catalogue.N_COMBINATIONS, 17, sc.seed)
+    designs = _designs(nodes, x)
+    keys = [key_of(d, ev.scenario, ev.config.sim) for d in designs]
+    got = ev.store.get(keys)
+    idx = [i for i, k in enumerate(keys) if k in got]
+    if not idx:
+        return {}
+    cols = ("fuel", "cqi", "n_locked", "success", "failure", "wall_time")
+    out = {c: np.array([got[keys[i]][c] for i in idx]) for c in cols}
+    out["fuel"], out["cqi"] = out["fuel"].astype(float), out["cqi"].astype(float)
+    out["success"] = out["success"].astype(bool)
+    beta, source = _beta(out["fuel"], out["success"])
+    f = objective(out["fuel"], out["cqi"], out["n_locked"], out["success"],
+                  dataclasses.replace(ev.config, beta=beta).objective)
+    rows = _rows([designs[i] for i in idx], [divmod(i, sc.survey_nodes) for i in idx], out, f)
+    return {"rows": rows, "beta": beta, "beta_source": f"provisional: {source} so far",
+            "n_subgraphs": sc.survey_subgraphs, "n_nodes": sc.survey_nodes,
+            "mission_wall_s_median": float(np.median(out["wall_time"]))}
 
 
 def run(ws: Workspace, budget: Budget | None = None) -> dict:
     from tnmjx.design import catalogue, reference_scenario
-    from tnmjx.evaluate import BETA_DEFAULT, beta_from_fuel, objective
+    from tnmjx.evaluate import BETA_DEFAULT, objective
     from tnmjx.evaluate.keys import scenario_json
     from tnmjx.recommend import build_dataset, design_objective, load_dataset, save_dataset
 
@@ -73,35 +131,28 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
         if raw_path.with_suffix(".npz").is_file():
             n_sub = int(load_dataset(raw_path).done.sum())
         n_stored = len(ev.store)
-        ev.close()
+        try:
+            so_far = _stored_so_far(ws, ev)
+        finally:
+            ev.close()
         res = {"name": NAME, "scale": sc.name, "complete": False,
                "progress": f"{n_sub} of {sc.survey_subgraphs} subgraphs saved, {n_stored} missions in the store "
-                           f"(of {n_total} in the data set)"}
-        write_json(ws.study_dir(NAME) / "results.json", res)
-        report(ws, started)
-        return res
+                           f"(of {n_total} in the data set)", **so_far}
+        return finish(ws, sys.modules[__name__], res, started)
     designs = designs_of(ds)
     out = ev(designs)  # every one is in the store now: no simulation
     r = ev.last
     ev.close()
-    if r.success.any():
-        beta, source = beta_from_fuel(r.fuel, r.success), "1.5 x the largest successful fuel mass of the data set"
-    else:
-        beta, source = BETA_DEFAULT, "the documented default: no capture of the data set succeeded"
+    beta, source = _beta(r.fuel, r.success)
     write_json(ws.state_dir / "beta.json", {"beta": beta, "source": source})
     f = objective(r.fuel, r.cqi, r.n_locked, r.success, dataclasses.replace(ev.config, beta=beta).objective)
     shape = ds.nodes.shape
     train_ds = dataclasses.replace(ds, f=f.reshape(shape), v=np.asarray(out[1]).reshape(shape),
                                    metadata={**ds.metadata, "beta": beta, "beta_source": source})
     save_dataset(train_path, train_ds)
-    rows = []
-    for i, d in enumerate(designs):
-        s, j = divmod(i, sc.survey_nodes)
-        rows.append({"subgraph": s, "node": j, "combination": d.combination, "thruster": d.thruster.number,
-                     "material": d.material.number, "N_k": d.shape.n_k, "K_cls": d.shape.k_cls,
-                     "fuel": r.fuel[i], "cqi": r.cqi[i], "n_locked": int(r.n_locked[i]),
-                     "success": bool(r.success[i]), "failure": str(r.failure[i]), "objective": f[i],
-                     "wall_time": r.wall_time[i]})
+    outcomes = {"fuel": r.fuel, "cqi": r.cqi, "n_locked": r.n_locked, "success": r.success, "failure": r.failure,
+                "wall_time": r.wall_time}
+    rows = _rows(designs, [divmod(i, sc.survey_nodes) for i in range(len(designs))], outcomes, f)
     res = {"name": NAME, "scale": sc.name, "complete": True, "progress": f"{len(designs)} of {n_total} missions",
            "beta": beta, "beta_source": source, "rows": rows,
            "n_subgraphs": sc.survey_subgraphs, "n_nodes": sc.survey_nodes,
@@ -114,17 +165,26 @@ def _table(res: dict) -> dict[str, np.ndarray]:
     return {k: np.array([row[k] for row in rows]) for k in rows[0]}
 
 
+def _objective_by_subgraph(t: dict[str, np.ndarray], n_nodes: int) -> np.ndarray:
+    """(S, n_nodes) objective of the subgraphs whose every mission is in the table, in plan order."""
+    sub = t["subgraph"].astype(int)
+    f = t["objective"].astype(float)
+    full = [s for s in np.unique(sub) if np.count_nonzero(sub == s) == n_nodes]
+    return np.array([f[sub == s] for s in full], dtype=float).reshape(len(full), n_nodes)
+
+
 def plot(ws: Workspace) -> list[Path]:
     """Per-subgraph objective range and median; fuel against thruster, material, N_k and K_cls."""
     plt = pyplot()
 
     res = read_json(ws.study_dir(NAME) / "results.json")
-    if not res.get("complete"):
+    if not res.get("rows"):
         return []
     t = _table(res)
     out = []
-    n_sub = res["n_subgraphs"]
-    f = t["objective"].astype(float).reshape(n_sub, -1)
+    f = _objective_by_subgraph(t, res["n_nodes"])
+    n_sub = len(f)
+    so_far = "" if res.get("complete") else f", the {n_sub} subgraphs simulated so far"
     lo, hi, med = np.nanmin(f, axis=1), np.nanmax(f, axis=1), np.nanmedian(f, axis=1)
     order = np.argsort(med)
     fig, ax = plt.subplots(figsize=(8, 3.6))
@@ -134,7 +194,7 @@ def plot(ws: Workspace) -> list[Path]:
     ax.set_yscale("log")
     ax.set_xlabel("subgraph (sorted by median)")
     ax.set_ylabel("objective f_MU")
-    ax.set_title(f"objective spread per subgraph (beta = {res['beta']:.3g})")
+    ax.set_title(f"objective spread per subgraph (beta = {res['beta']:.3g}{so_far})", fontsize=10)
     ax.legend(fontsize=8)
     p = save_figure(fig, ws.study_dir(NAME) / "subgraph_range.png")
     out.append(p)
@@ -155,7 +215,8 @@ def plot(ws: Workspace) -> list[Path]:
         ax.set_xticks(np.arange(len(levels)), [str(v) for v in levels])
         ax.set_xlabel(attr)
     axes[0].set_ylabel("fuel, kg (green: success, red: failure)")
-    fig.suptitle("fuel against the combination's attributes")
+    fig.suptitle("fuel against the combination's attributes"
+                 + ("" if res.get("complete") else f" ({len(fuel)} missions so far)"))
     p = save_figure(fig, ws.study_dir(NAME) / "fuel_vs_attributes.png")
     out.append(p)
     return out
@@ -168,13 +229,19 @@ def report(ws: Workspace, started: float | None = None) -> Path:
     rep.status(res["complete"], res["progress"], started)
     rep.para(scale_note(sc) + f" {sc.survey_subgraphs} subgraphs x {sc.survey_nodes} distinct combinations, "
              "each subgraph with one random continuous vector (SPEC section 8's data set, seeded plan).")
-    if not res["complete"]:
+    if not res.get("rows"):
         return rep.write()
     t = _table(res)
     ok = t["success"].astype(bool)
     fail = t["failure"].astype(str)
     n = len(ok)
-    rep.heading("Outcomes")
+    if res["complete"]:
+        rep.heading("Outcomes")
+    else:
+        rep.heading("Outcomes so far")
+        rep.para(f"The {n} missions of the data set's plan simulated so far (of {res['n_subgraphs'] * res['n_nodes']}):"
+                 " the plan is seeded and random, so they are a random part of it, but every figure below will "
+                 "change as the survey goes on. beta is provisional until the data set is complete.")
     rep.table(["quantity", "value"], [
         ["missions", n],
         ["success rate", f"{ok.mean():.1%} ({ok.sum()} of {n})"],
@@ -188,12 +255,14 @@ def report(ws: Workspace, started: float | None = None) -> Path:
         ["beta", f"{res['beta']:.4g} ({res['beta_source']})"],
         ["median wall time per mission, s", res["mission_wall_s_median"]],
     ])
-    f = t["objective"].astype(float).reshape(res["n_subgraphs"], -1)
-    spread = np.nanmax(f, axis=1) - np.nanmin(f, axis=1)
-    rel = spread / np.maximum(np.abs(np.nanmedian(f, axis=1)), 1e-12)
-    rep.para(f"Within a subgraph (one continuous design, different combinations) the objective spans "
-             f"{fmt(float(np.median(spread)))} in the median ({fmt(float(np.median(rel)))} of the subgraph's median "
-             "objective): this spread, not the level, is what the recommender has to learn to rank.")
+    f = _objective_by_subgraph(t, res["n_nodes"])
+    if len(f):
+        spread = np.nanmax(f, axis=1) - np.nanmin(f, axis=1)
+        rel = spread / np.maximum(np.abs(np.nanmedian(f, axis=1)), 1e-12)
+        of = "" if res["complete"] else f" (over the {len(f)} subgraphs whose every mission is done)"
+        rep.para(f"Within a subgraph (one continuous design, different combinations) the objective spans "
+                 f"{fmt(float(np.median(spread)))} in the median ({fmt(float(np.median(rel)))} of the subgraph's "
+                 f"median objective){of}: this spread, not the level, is what the recommender has to learn to rank.")
     for name, cap in (("subgraph_range.png", "Objective range (min-max) and median per subgraph, log scale"),
                       ("fuel_vs_attributes.png", "Fuel against thruster, material, N_k and K_cls")):
         p = ws.study_dir(NAME) / name

@@ -147,6 +147,13 @@ def test_budget_stops_cleanly_and_resumes_without_simulating_twice(tmp_path):
     with Store(ws.store_path) as st:
         n_first = len(st)
     assert 0 < n_first < ws.scale.survey_subgraphs * ws.scale.survey_nodes
+    # the unfinished survey reports the missions it has: every stored one, read back, none simulated again
+    assert len(res["rows"]) == n_first and "provisional" in res["beta_source"]
+    assert {row["failure"] for row in res["rows"]} <= {"none", "tension", "numerical"}
+    assert "Outcomes so far" in (ws.study_dir("survey") / "report.md").read_text()
+    assert (ws.study_dir("survey") / "fuel_vs_attributes.png").is_file()
+    with Store(ws.store_path) as st:
+        assert len(st) == n_first
     res = studies.module("survey").run(ws, Budget())
     assert res["complete"]
     with Store(ws.store_path) as st:
