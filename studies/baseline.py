@@ -43,7 +43,7 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
             not ws.scale.video or (r.get("video") is not None and ws.render_file(r["video"]).is_file()))
         if old.get("complete") and have:
             plot(ws)
-            report(ws, started)
+            report(ws)  # the report gives the wall time of the run that simulated it
             return old
     d = baseline()
     res = capture(ws, NAME, d, "baseline")
@@ -80,7 +80,7 @@ def report(ws: Workspace, started: float | None = None) -> Path:
     res = read_json(ws.study_dir(NAME) / "results.json")
     o = res["outcome"]
     rep = Report("Baseline capture", ws, NAME)
-    rep.status(res["complete"], res["progress"], started)
+    rep.status(res["complete"], res["progress"], started, wall_s=res.get("wall_s"))
     rep.para(scale_note(ws.scale) + " The baseline design of SPEC section 6 (thruster 1, material 1, "
              "N_k = 11, K_cls = 1, L_net = 22 m, L_ct = 2.414 m, m_MU = 2 kg) in the reference scenario.")
     rep.heading("Outcome")

@@ -294,8 +294,10 @@ class Report:
         self.ws, self.study = ws, study
         self.lines: list[str] = [f"# {title}", ""]
 
-    def status(self, complete: bool, progress: str, started: float | None = None) -> None:
-        """The status line; ``started``: ``time.monotonic()`` at the start of this run of the study."""
+    def status(self, complete: bool, progress: str, started: float | None = None, *,
+               wall_s: float | None = None) -> None:
+        """The status line; ``started``: ``time.monotonic()`` at the start of this run of the study;
+        ``wall_s``: without ``started``, the wall time of the run that wrote the results (if known)."""
         if complete:
             self.para(f"**Status: complete** ({progress}).")
         else:
@@ -304,6 +306,8 @@ class Report:
                       "(nothing finished is simulated twice).")
         if started is not None:
             self.para(f"Wall time of this run: {(time.monotonic() - started) / 60:.1f} min.")
+        elif wall_s is not None:
+            self.para(f"Wall time of the run that wrote these results: {wall_s / 60:.1f} min.")
 
     def heading(self, text: str, level: int = 2) -> None:
         self.lines += ["#" * level + " " + text, ""]
@@ -497,6 +501,8 @@ def save_figure(fig, path: Path) -> Path:
 
 def finish(ws: Workspace, study, res: dict, started: float | None) -> dict:
     """Write a study's ``results.json``, redraw its figures and write its report; returns ``res``."""
+    if started is not None:
+        res["wall_s"] = time.monotonic() - started
     write_json(ws.study_dir(study.NAME) / "results.json", res)
     study.plot(ws)
     study.report(ws, started)

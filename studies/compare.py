@@ -86,11 +86,37 @@ def _problem(ws: Workspace, run: str, evaluator):
     return tethernet_recommender_encoding(evaluator, rec)
 
 
-def _optimize(ws: Workspace, run: str, evaluator, budget: Budget):
+def _inputs(ws: Workspace, run: str, beta: float) -> dict:
+    """What a run's checkpoint depends on besides the scale: beta and, for the GNN run, the model file."""
+    import hashlib
+
+    from studies.training import model_path
+
+    out = {"beta": float(beta)}
+    if run == "gnn":
+        out["model_sha256"] = hashlib.sha256(model_path(ws).read_bytes()).hexdigest()
+    return out
+
+
+def _fresh_checkpoint(ws: Workspace, run: str, beta: float) -> None:
+    """Set aside a checkpoint written with other inputs (a survey or training run again), so the run restarts."""
+    ckpt = checkpoint_path(ws, run)
+    meta = ckpt.with_suffix(".inputs.json")
+    want = _inputs(ws, run, beta)
+    if ckpt.is_file() and (not meta.is_file() or read_json(meta) != want):
+        stale = ckpt.with_suffix(".stale.npz")
+        ckpt.replace(stale)
+        print(f"compare: {LABELS[run]}: the checkpoint was written with other inputs (beta or recommender); "
+              f"set aside as {stale.name}, starting afresh", file=sys.stderr)
+    write_json(meta, want)
+
+
+def _optimize(ws: Workspace, run: str, evaluator, budget: Budget, beta: float):
     from tnmjx.optimize import MDPSOParams, minimize, resume
 
     sc = ws.scale
     problem = _problem(ws, run, evaluator)
+    _fresh_checkpoint(ws, run, beta)
     ckpt = checkpoint_path(ws, run)
     if ckpt.is_file():
         return resume(ckpt, problem, max_iter=sc.max_iter, progress=ws.progress, stop=budget)
@@ -136,7 +162,7 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
             if budget():
                 break
             try:
-                result = _optimize(ws, name, ev, budget)
+                result = _optimize(ws, name, ev, budget, beta)
             except BudgetExhausted:
                 break
             runs[name] = _record(result, ev)

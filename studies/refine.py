@@ -46,7 +46,9 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     beta, beta_source = ws.beta()
     path = ws.study_dir(NAME) / "results.json"
     old = read_json(path).get("runs", {}) if path.is_file() else {}
-    runs = {k: v for k, v in old.items() if v.get("done")}
+    # a refinement is kept only for the optimum it started from: the comparison may have been run again
+    runs = {k: v for k, v in old.items()
+            if v.get("done") and k in cmp_res["runs"] and v.get("design0") == cmp_res["runs"][k]["best_design"]}
     ev = ws.evaluator(budget, beta=beta)
     try:
         for name in RUNS:

@@ -10,9 +10,12 @@ run with the scale's ``lambda_used`` (SPEC default 0.003).
 
 from __future__ import annotations
 
+import hashlib
 import sys
 import time
 from pathlib import Path
+
+import numpy as np
 
 from studies.common import (
     Budget,
@@ -41,6 +44,16 @@ def model_path(ws: Workspace, lam: float | None = None) -> Path:
     return model_dir(ws, ws.scale.lambda_used if lam is None else lam) / "best.pt"
 
 
+def dataset_digest(ds) -> str:
+    """SHA-256 of a data set's plan and values (nodes, contexts, objectives, violations): what a model learnt from."""
+    h = hashlib.sha256()
+    for a in (ds.nodes, ds.x, ds.f, ds.v):
+        arr = np.ascontiguousarray(a)
+        h.update(str((arr.dtype.str, arr.shape)).encode())
+        h.update(arr.tobytes())
+    return h.hexdigest()
+
+
 def run(ws: Workspace, budget: Budget | None = None) -> dict:
     import torch
 
@@ -55,10 +68,14 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     path = ws.study_dir(NAME) / "results.json"
     res = read_json(path) if path.is_file() else {}
     runs = {float(k): v for k, v in res.get("runs", {}).items()}
-    # a run only counts as done when it finished its epochs or stopped early, not when the budget cut it
+    digest = dataset_digest(ds)
+    # a run only counts as done when it finished its epochs or stopped early (not when the budget cut
+    # it), on this data set, and its checkpoint is there: a fresh checkout has the reports but not the
+    # state (the quick scale's is not committed), and a survey run again may have changed the data set
     torch.set_num_threads(max(1, torch.get_num_threads()))
     for lam in sc.lambdas:
-        if runs.get(lam, {}).get("done"):
+        r = runs.get(lam, {})
+        if r.get("done") and r.get("dataset_digest") == digest and model_path(ws, lam).is_file():
             continue
         if budget():
             break
@@ -73,7 +90,7 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
             "seconds": float(sum(h["seconds"] for h in tr.history)),
             "stopped": "early stopping" if early else ("epoch budget" if n_ep >= sc.epochs else "wall-clock budget"),
             "done": bool(early or n_ep >= sc.epochs),
-            "n_train": len(tr.train_idx), "n_val": len(tr.val_idx),
+            "n_train": len(tr.train_idx), "n_val": len(tr.val_idx), "dataset_digest": digest,
         }
         write_json(path, {"name": NAME, "scale": sc.name, "complete": False, "progress": "", "runs": runs})
     n_done = sum(1 for lam in sc.lambdas if runs.get(lam, {}).get("done"))

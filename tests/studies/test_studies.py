@@ -198,3 +198,42 @@ def test_prerequisites_and_bad_input_are_named(tmp_path):
     rc = tnmjx_main(["study", "training", "--scale", "smoke", "--results", str(tmp_path / "r"),
                      "--renders", str(tmp_path / "x"), "--quiet"])
     assert rc == 2
+
+
+def test_reports_without_their_state_are_run_again(pipeline, tmp_path):
+    """A fresh checkout has the quick scale's reports but not its state: what is missing or stale is redone."""
+    import shutil
+
+    from studies.common import write_json
+    from studies.training import model_path
+
+    src, _ = pipeline
+    ws = _ws(tmp_path)
+    shutil.copytree(_ws(src).results, ws.results)  # the store comes along: nothing is simulated twice
+    shutil.rmtree(ws.state_dir / "gnn")
+    for p in ws.state_dir.glob("mdpso_*"):
+        p.unlink()
+    # training: the report says complete, the checkpoints are gone -> trained again, to the same history
+    studies.module("training").run(ws, Budget())
+    assert model_path(ws).is_file()
+    ref, again = (read_json(w.study_dir("training") / "results.json")["runs"] for w in (_ws(src), ws))
+    assert again.keys() == ref.keys()
+    for k in ref:
+        assert [e["val_edge"] for e in again[k]["history"]] == pytest.approx([e["val_edge"] for e in ref[k]["history"]])
+        assert again[k]["dataset_digest"] == ref[k]["dataset_digest"]
+    # compare: runs again without checkpoints; a checkpoint of another beta is set aside, not resumed
+    assert studies.module("compare").run(ws, Budget())["complete"]
+    beta = read_json(ws.state_dir / "beta.json")
+    write_json(ws.state_dir / "beta.json", {**beta, "beta": 2.0 * beta["beta"]})
+    res = studies.module("compare").run(ws, Budget())
+    assert res["complete"] and res["beta"] == 2.0 * beta["beta"]
+    assert {p.name for p in ws.state_dir.glob("mdpso_*.stale.npz")} == {"mdpso_integer.stale.npz",
+                                                                      "mdpso_gnn.stale.npz"}
+    # refine: a refinement of another starting design is redone from the comparison's optimum
+    path = ws.study_dir("refine") / "results.json"
+    old = read_json(path)
+    old["runs"]["gnn"]["design0"] = {**old["runs"]["gnn"]["design0"], "combination": 1}
+    write_json(path, old)
+    ref_res = studies.module("refine").run(ws, Budget())
+    assert ref_res["complete"]
+    assert ref_res["runs"]["gnn"]["design0"] == res["runs"]["gnn"]["best_design"]
