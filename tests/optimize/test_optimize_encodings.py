@@ -229,6 +229,23 @@ def test_refine_reports_no_improvement_at_optimum():
     assert not out.improved and out.design == best and out.f == out.f0
 
 
+def test_refine_evaluates_the_start_itself():
+    """The start is simulated at x0 bit for bit, not at x0 taken to [0, 1] and back (another design)."""
+    lower, upper = np.array([0.1, -3.0, 1e-4]), np.array([0.7, 5.0, 2e-3])
+    x0 = np.array([0.3, 1.7, 6.1e-4])
+    assert not np.array_equal(lower + ((x0 - lower) / (upper - lower)) * (upper - lower), x0)  # a round trip moves it
+    seen = []
+
+    def fn(x):
+        seen.extend(np.array(x, dtype=float))
+        return np.sum((x - 0.5 * (lower + upper)) ** 2 / (upper - lower) ** 2, axis=1), np.zeros(len(x))
+
+    r = refine(fn, x0, lower, upper, maxiter=3)
+    assert np.array_equal(seen[0], x0) and r.improved
+    none = refine(lambda x: (np.zeros(len(x)), np.zeros(len(x))), x0, lower, upper)  # flat: nothing to gain
+    assert not none.improved and np.array_equal(none.x, x0) and none.f == none.f0 == 0.0
+
+
 def test_refine_respects_bounds():
     fn = lambda x: (np.sum((x - 3.0) ** 2, axis=1), np.zeros(len(x)))  # optimum outside the box
     r = refine(fn, np.array([0.2, 0.5]), np.zeros(2), np.ones(2))

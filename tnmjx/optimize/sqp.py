@@ -80,8 +80,14 @@ def refine(
     cache: dict[bytes, tuple[float, float]] = {}
     counts = {"evals": 0, "calls": 0}
 
+    # the start is evaluated at x0 itself: lower + ((x0 - lower) / span) * span may differ from x0 in
+    # the last bit, which is another design (another store key, and another outcome, the capture being
+    # sensitive to its initial state)
+    exact: dict[bytes, np.ndarray] = {}
+
     def to_x(u: np.ndarray) -> np.ndarray:
-        return np.clip(lower + np.clip(u, 0.0, 1.0) * span, lower, upper)
+        x = exact.get(u.tobytes())
+        return x.copy() if x is not None else np.clip(lower + np.clip(u, 0.0, 1.0) * span, lower, upper)
 
     def run(us: list[np.ndarray]) -> None:
         todo = [u for u in us if u.tobytes() not in cache]
@@ -108,6 +114,7 @@ def refine(
         return np.array([(cache[p.tobytes()][0] - f0) / h[j] for j, p in enumerate(pert)])
 
     u0 = (x0 - lower) / span
+    exact[u0.tobytes()] = x0.copy()
     run([u0])
     f0, v0 = cache[u0.tobytes()]
     f0c, v0c = (np.inf if np.isnan(f0) else f0), (np.inf if np.isnan(v0) else v0)
