@@ -41,3 +41,15 @@ def test_simulate_command_prints_the_outcome_table():
     assert proc.returncode == 0, proc.stderr
     for key in ("fuel", "I_CQI", "locked segments", "peak tension"):
         assert key in proc.stdout
+
+
+def test_an_interrupt_is_one_line_and_exit_status_130(monkeypatch, capsys, tmp_path):
+    import tnmjx.cli as cli
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "_cmd_models", interrupted)
+    assert cli.main(["models", "--out", str(tmp_path), "--quiet"]) == 130
+    err = capsys.readouterr().err
+    assert "interrupted" in err and "run the same command again to resume" in err and "Traceback" not in err

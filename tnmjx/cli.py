@@ -176,6 +176,12 @@ def main(argv: list[str] | None = None) -> int:
     except TnmjxError as exc:
         print(f"tnmjx: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        # every finished batch is committed to the evaluation store and every finished iteration to
+        # its checkpoint, so the same command resumes; only the batches in flight are simulated again
+        print("\ntnmjx: interrupted; what finished is kept: run the same command again to resume",
+              file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":
