@@ -9,8 +9,9 @@ count and GEMM precision:
 
   - ``gemm``: one residual block's ``addmm`` (bias + d W^T), and its GFLOP/s
     (2 x pairs x width^2 flops);
-  - ``silu``: the in-place SiLU on the block output;
-  - ``residual``: the in-place residual add;
+  - ``silu``: the SiLU of a block output (the eager chunk runs it in place;
+    timed out of place from a fixed input, see :func:`kernels`);
+  - ``residual``: the residual add (float32 stream + block output), likewise;
   - ``cast``: the float32 -> bfloat16 copy of the GEMM operand (bfloat16 only);
   - ``chunk_eager``: the whole eager chunk (first layer, all blocks, the two
     pair sums), :func:`tnmjx.recommend.model._pair_chunk_eager`;
@@ -40,7 +41,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch import nn
 
 from tnmjx.recommend import EdgeFlowNet, ModelConfig
 from tnmjx.recommend.model import (
@@ -99,13 +99,18 @@ def kernels(width: int, precision: str, reps: int, compiled: bool) -> dict:
     wt, bias = blocks[0]
     out = torch.empty(subgraphs, NODES, width)
     operand = d if lo is None else lo
+    # SiLU and the residual add read fixed inputs and write a separate buffer: repeated in place, SiLU
+    # drives the values towards zero (subnormal floats, far slower) and the add makes them grow
+    t_in = torch.randn(rows, width, generator=g).to(gd)
+    d_in = d.clone()
+    d_out = torch.empty_like(d)
     cases = {
         "gemm": lambda: torch.addmm(bias, operand, wt, out=t),
-        "silu": lambda: nn.functional.silu(t, inplace=True),
-        "residual": lambda: d.add_(t),
+        "silu": lambda: torch.ops.aten.silu.out(t_in, out=t),
+        "residual": lambda: torch.add(d_in, t_in, out=d_out),
     }
     if lo is not None:
-        cases["cast"] = lambda: lo.copy_(d)
+        cases["cast"] = lambda: lo.copy_(d_in)
     bufs = (d.clone(), t.clone(), None if lo is None else lo.clone())
     cases["chunk_eager"] = lambda: _pair_chunk_eager(a, bj, blocks, bufs, out)
     result = {"pairs_per_chunk": rows, "n_blocks": len(blocks)}
