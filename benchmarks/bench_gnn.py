@@ -49,6 +49,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from _common import load_average
 from scipy.stats import spearmanr
 
 from tnmjx.design import catalogue, variables
@@ -82,13 +83,6 @@ class _ReferenceRecommender(GNNRecommender):
         return self.model.node_scores(self.z_norm[nodes], self.context(x), normalized=True, fast=False)
 
 
-def _load_average() -> float | None:
-    try:
-        return float(Path("/proc/loadavg").read_text().split()[0])
-    except (OSError, ValueError, IndexError):
-        return None
-
-
 def _cpu_bf16_flags() -> dict:
     try:
         flags = set(next(line for line in Path("/proc/cpuinfo").read_text().splitlines()
@@ -119,7 +113,7 @@ def latency(widths: tuple[int, ...], threads: tuple[int, ...], reps: int, varian
                            precision=precision, compiled=compiled)
                 cases.append({"decoder_width": width, "threads": th, "variant": name, "reco": reco, "times": []})
     torch_threads = torch.get_num_threads()
-    load_before = _load_average()
+    load_before = load_average()
     for case in cases:  # warm-up, compilation included
         torch.set_num_threads(case["threads"])
         t = time.perf_counter()
@@ -153,7 +147,7 @@ def latency(widths: tuple[int, ...], threads: tuple[int, ...], reps: int, varian
         run["ratio_to_reference"] = ref["median_ms"] / run["median_ms"]
     return {"target_ms": 20.0, "particles": 100, "subgraph_nodes": 30, "reps": reps,
             "default_decoder_width": ModelConfig(7, 17).decoder_width, "cpu_bf16": _cpu_bf16_flags(),
-            "load_average_1min": {"before": load_before, "after": _load_average()},
+            "load_average_1min": {"before": load_before, "after": load_average()},
             "variants": {name: {"precision": p, "compiled": c} for name, p, c in variants}, "runs": runs,
             "meets_target": [{k: r[k] for k in ("decoder_width", "threads", "variant", "median_ms")}
                              for r in runs if r["median_ms"] <= 20.0]}

@@ -33,7 +33,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import time
@@ -41,6 +40,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from _common import load_average, write_result
 
 from tnmjx.recommend import EdgeFlowNet, ModelConfig
 from tnmjx.recommend.model import (
@@ -55,13 +55,6 @@ from tnmjx.recommend.model import (
 ROOT = Path(__file__).resolve().parents[1]
 PAIRS_PER_RECOMMENDATION = 100 * 30 * 30
 NODES = 30
-
-
-def _load_average() -> float | None:
-    try:
-        return float(Path("/proc/loadavg").read_text().split()[0])
-    except (OSError, ValueError, IndexError):
-        return None
 
 
 def _time_interleaved(cases: dict, reps: int) -> dict:
@@ -156,7 +149,7 @@ def main() -> None:
     torch._dynamo.config.recompile_limit = max(torch._dynamo.config.recompile_limit, 64)
     out = {"python": platform.python_version(), "torch": torch.__version__, "cpu_count": os.cpu_count(),
            "cpu": platform.processor() or platform.machine(), "reps": args.reps,
-           "pairs_per_recommendation": PAIRS_PER_RECOMMENDATION, "load_average_1min_before": _load_average(),
+           "pairs_per_recommendation": PAIRS_PER_RECOMMENDATION, "load_average_1min_before": load_average(),
            "runs": []}
     for th in (int(v) for v in args.threads.split(",")):
         torch.set_num_threads(th)
@@ -171,11 +164,8 @@ def main() -> None:
                 print(f"threads {th} w{width:<3d} {precision:<8s} {line}  gemm {k['gemm']['gflops']:.0f} GFLOP/s  "
                       f"blocks/90k {r['residual_blocks_per_90k_ms']:.1f} ms of eager "
                       f"{k['chunk_eager']['per_90k_ms']:.1f}{comp}", flush=True)
-    out["load_average_1min_after"] = _load_average()
-    path = Path(args.out)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(out, indent=1))
-    print(f"wrote {path}")
+    out["load_average_1min_after"] = load_average()
+    write_result(args.out, out)
 
 
 if __name__ == "__main__":

@@ -24,7 +24,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import time
@@ -32,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from _common import load_average, write_result
 
 from tnmjx.design import catalogue
 from tnmjx.recommend import TrainConfig, build_dataset, sign_accuracy, synthetic_objective, train
@@ -40,13 +40,6 @@ ROOT = Path(__file__).resolve().parents[1]
 TARGET_S = 120.0
 N_X = 6
 EPOCHS = 60
-
-
-def _load_average() -> float | None:
-    try:
-        return float(Path("/proc/loadavg").read_text().split()[0])
-    except (OSError, ValueError, IndexError):
-        return None
 
 
 def main() -> None:
@@ -63,7 +56,7 @@ def main() -> None:
     rng = np.random.default_rng([1, 99])  # the tests' held-out contexts
     u, nodes = rng.random((200, N_X)), np.argsort(rng.random((200, 180)), axis=1)[:, :30]
     true = np.take_along_axis(synthetic.values(u), nodes, axis=1)
-    load_before = _load_average()
+    load_before = load_average()
     runs = []
     for rep in range(args.reps):
         t0 = time.perf_counter()
@@ -80,11 +73,9 @@ def main() -> None:
            "min_wall_s": float(walls.min()), "max_wall_s": float(walls.max()),
            "meets_target": bool(np.median(walls) <= TARGET_S
                                 and min(r["held_out_sign_accuracy"] for r in runs) >= 0.90),
-           "load_average_1min": {"before": load_before, "after": _load_average()}}
-    path = Path(args.out)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(out, indent=1))
-    print(f"median {out['median_wall_s']:.1f} s (target {TARGET_S:.0f} s); wrote {path}")
+           "load_average_1min": {"before": load_before, "after": load_average()}}
+    print(f"median {out['median_wall_s']:.1f} s (target {TARGET_S:.0f} s)")
+    write_result(args.out, out)
 
 
 if __name__ == "__main__":

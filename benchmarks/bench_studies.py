@@ -28,7 +28,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sqlite3
@@ -36,15 +35,10 @@ import tempfile
 import time
 from pathlib import Path
 
+from _common import load_average, write_result
+
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_S = 15 * 60.0
-
-
-def _load_average() -> float | None:
-    try:
-        return float(Path("/proc/loadavg").read_text().split()[0])
-    except (OSError, ValueError, IndexError):
-        return None
 
 
 def _store_rows(state: Path) -> int:
@@ -67,7 +61,7 @@ def pipeline(scale: str, workers: int, root: Path) -> dict:
 
     ws = Workspace(get_scale(scale), root / "results", root / "renders", workers, None, False)
     steps = []
-    load_before = _load_average()
+    load_before = load_average()
     t_all = time.perf_counter()
     t = time.perf_counter()
     write_models(root / "models", progress=False)
@@ -83,7 +77,7 @@ def pipeline(scale: str, workers: int, root: Path) -> dict:
     total = time.perf_counter() - t_all
     return {"workers": workers, "scale": scale, "steps": steps, "total_s": total,
             "meets_target": total <= TARGET_S,
-            "load_average_1min": {"before": load_before, "after": _load_average()}}
+            "load_average_1min": {"before": load_before, "after": load_average()}}
 
 
 def main() -> None:
@@ -109,10 +103,7 @@ def main() -> None:
         base = out["runs"][0]["total_s"]
         for r in out["runs"]:
             r["ratio_to_first"] = base / r["total_s"]
-    path = Path(args.out)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(out, indent=1))
-    print(f"wrote {path}")
+    write_result(args.out, out)
 
 
 if __name__ == "__main__":
