@@ -84,3 +84,28 @@ def test_local_cluster_serves_http_on_a_free_loopback_port():
     finally:
         if held is not None:
             held.close()
+
+
+def test_local_workers_share_the_cores():
+    """A local cluster's workers cap their rollout threads at cores // workers; a job's own count wins."""
+    import dataclasses
+    import os
+
+    from tnmjx.design import baseline
+    from tnmjx.design.scenario import reference_scenario
+    from tnmjx.evaluate.dask_backend import PLUGIN_NAME, DaskBackend, job_for_worker, local_nthread
+    from tnmjx.evaluate.evaluator import BatchJob
+
+    assert [local_nthread(w, cores=2) for w in (1, 2, 3)] == [2, 1, 1]
+    assert local_nthread(4, cores=16) == 4
+
+    b = baseline()
+    job = BatchJob(0, b.shape, 1, (b,), reference_scenario(), dataclasses.replace(SHORT, nthread=None))
+    assert job_for_worker(job, 3).sim.nthread == 3
+    assert job_for_worker(job, None).sim.nthread is None
+    own = dataclasses.replace(job, sim=SHORT)  # SHORT asks for one thread itself
+    assert job_for_worker(own, 3).sim.nthread == 1
+
+    with DaskBackend(EvaluateConfig(sim=SHORT, workers=2)) as backend:
+        caps = backend.client.run(lambda dask_worker: dask_worker.plugins[PLUGIN_NAME].nthread)
+    assert set(caps.values()) == {local_nthread(2, os.cpu_count())}

@@ -6,6 +6,11 @@
 127.0.0.1 (no dashboard).  Each batch (:class:`~tnmjx.evaluate.evaluator.BatchJob`)
 is one task; a worker keeps one shape model per shape in a worker plugin
 (:class:`ShapeModelPlugin`), so a shape is built once per worker process.
+A local cluster's workers share the machine's cores: each worker's C engine
+runs at most ``cores // workers`` rollout threads (:func:`local_nthread`)
+unless the batch's ``SimConfig.nthread`` says otherwise, so two workers on
+two cores start two threads, not four.  A remote worker keeps the default
+(all of its machine's cores).
 Results come back to the coordinating process, which commits each batch to
 the store as it completes; workers never touch the store.
 
@@ -17,7 +22,9 @@ local evaluation's.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
+import os
 import uuid
 
 from tnmjx.errors import TnmjxError
@@ -31,10 +38,30 @@ except ImportError:  # pragma: no cover - exercised only without distributed
     _WorkerPlugin = object
 
 
+def local_nthread(workers: int, cores: int | None = None) -> int:
+    """C-engine threads per worker of a local cluster: the cores shared out, at least one."""
+    cores = cores if cores is not None else (os.cpu_count() or 1)
+    return max(1, cores // max(1, workers))
+
+
+def job_for_worker(job: BatchJob, nthread: int | None) -> BatchJob:
+    """``job`` with the worker's thread cap, unless the job asks for a thread count itself."""
+    if nthread is None or job.sim.nthread is not None:
+        return job
+    return dataclasses.replace(job, sim=dataclasses.replace(job.sim, nthread=nthread))
+
+
 class ShapeModelPlugin(_WorkerPlugin):
-    """Holds a worker process's :class:`ShapeModelCache`."""
+    """Holds a worker process's :class:`ShapeModelCache` and its C-engine thread cap.
+
+    Args:
+        nthread: rollout threads per batch on this worker (None: the machine's cores).
+    """
 
     name = PLUGIN_NAME
+
+    def __init__(self, nthread: int | None = None):
+        self.nthread = nthread
 
     def setup(self, worker) -> None:
         self.cache = ShapeModelCache()
@@ -46,7 +73,7 @@ def _run_on_worker(job: BatchJob) -> BatchResult:
     worker = get_worker()
     plugin = worker.plugins.get(PLUGIN_NAME)
     cache = plugin.cache if plugin is not None else ShapeModelCache()
-    res = run_batch(job, cache)
+    res = run_batch(job_for_worker(job, getattr(plugin, "nthread", None)), cache)
     return BatchResult(res.batch_id, res.records, res.wall_time, str(worker.address))
 
 
@@ -81,7 +108,8 @@ class DaskBackend:
                                         host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR,
                                         scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
             self.client = Client(self.cluster)
-        self.client.register_plugin(ShapeModelPlugin(), name=PLUGIN_NAME)
+        nthread = None if self.cluster is None else local_nthread(self.config.workers)
+        self.client.register_plugin(ShapeModelPlugin(nthread), name=PLUGIN_NAME)
         return self
 
     def __exit__(self, *exc) -> None:
