@@ -109,3 +109,24 @@ def test_local_workers_share_the_cores():
     with DaskBackend(EvaluateConfig(sim=SHORT, workers=2)) as backend:
         caps = backend.client.run(lambda dask_worker: dask_worker.plugins[PLUGIN_NAME].nthread)
     assert set(caps.values()) == {local_nthread(2, os.cpu_count())}
+
+
+def test_a_script_without_a_main_guard_is_told_why_workers_fail(tmp_path):
+    """Spawned workers re-run an unguarded script's top level; the error says so instead of 'Nanny failed'."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    helpers = Path(__file__).resolve().parent
+    script = tmp_path / "unguarded.py"
+    script.write_text(
+        "import sys\n"
+        f"sys.path.insert(0, {str(helpers)!r})\n"
+        "from _evaluate_helpers import SHORT, aiming_variants\n"
+        "from tnmjx.evaluate import EvaluateConfig, evaluate\n"
+        "evaluate(aiming_variants(1), config=EvaluateConfig(sim=SHORT, workers=2))\n"
+    )
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert proc.returncode != 0
+    last = proc.stderr.strip().splitlines()[-1]
+    assert last.startswith("tnmjx.errors.") and "workers" in last and "__name__ == \"__main__\"" in last, last

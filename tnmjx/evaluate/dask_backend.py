@@ -104,9 +104,18 @@ class DaskBackend:
             # The scheduler opens an HTTP server (health and metrics routes) even without the
             # dashboard, on port 8787 unless told otherwise: a free port on 127.0.0.1 instead, so a
             # second cluster on the machine neither collides nor warns.
-            self.cluster = LocalCluster(n_workers=self.config.workers, threads_per_worker=1, processes=True,
-                                        host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR,
-                                        scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
+            try:
+                self.cluster = LocalCluster(n_workers=self.config.workers, threads_per_worker=1, processes=True,
+                                            host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR,
+                                            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
+            except RuntimeError as exc:
+                # Most often a script without a main guard: each spawned worker imports the main module,
+                # runs the script's top level again and fails there before it can serve.
+                raise TnmjxError(
+                    f"workers: the local Dask cluster's {self.config.workers} worker processes did not start "
+                    f"({exc}). Worker processes are spawned and import the main module, so a script that "
+                    "evaluates with workers > 1 must do so under `if __name__ == \"__main__\":`"
+                ) from exc
             self.client = Client(self.cluster)
         nthread = None if self.cluster is None else local_nthread(self.config.workers)
         self.client.register_plugin(ShapeModelPlugin(nthread), name=PLUGIN_NAME)
