@@ -53,3 +53,12 @@ def test_an_interrupt_is_one_line_and_exit_status_130(monkeypatch, capsys, tmp_p
     assert cli.main(["models", "--out", str(tmp_path), "--quiet"]) == 130
     err = capsys.readouterr().err
     assert "interrupted" in err and "run the same command again to resume" in err and "Traceback" not in err
+
+
+def test_main_job_workers_default_and_bad_value(tmp_path, capsys):
+    from tnmjx.cli import main_workers
+
+    assert [main_workers(cores=c) for c in (1, 2, 16)] == [1, 2, 2]
+    out = tmp_path / "models"
+    assert main(["main", "--out", str(out), "--workers", "0"]) == 2
+    assert "workers" in capsys.readouterr().err and not out.exists()

@@ -16,10 +16,11 @@ Subcommands:
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
-from tnmjx.errors import TnmjxError
+from tnmjx.errors import DesignError, TnmjxError
 
 
 def _cmd_models(args) -> int:
@@ -93,6 +94,18 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+def main_workers(cores: int | None = None) -> int:
+    """The main job's default evaluator workers: two where there are two cores or more, else one.
+
+    A quick-scale study simulates a few designs at a time, mostly in batches of one
+    (each design steps at its own stable step), which the in-process C engine runs on
+    one core; two worker processes run two batches at once.  More than two rarely
+    find work at that scale (``benchmarks/bench_studies.py --workers 1,2`` measures it).
+    """
+    cores = cores if cores is not None else (os.cpu_count() or 1)
+    return 2 if cores >= 2 else 1
+
+
 def _cmd_main(args) -> int:
     """The main job: the model family, then the default study (baseline capture + quick optimizer comparison)."""
     import studies
@@ -101,6 +114,9 @@ def _cmd_main(args) -> int:
     from tnmjx.design import N_COMBINATIONS, N_CONTINUOUS, baseline
     from tnmjx.model.validate import format_reports, write_models
 
+    workers = main_workers() if args.workers is None else args.workers
+    if workers < 1:
+        raise DesignError("workers", f"value {workers!r} must be a positive integer", ">= 1")
     print("tnmjx: design space and model family")
     print(f"  {N_CONTINUOUS} continuous variables, {N_COMBINATIONS} combinations "
           "(5 thrusters x 3 materials x 12 net shapes)")
@@ -111,10 +127,10 @@ def _cmd_main(args) -> int:
     print(f"\nall {len(reports)} shape models compile in MuJoCo {__import__('mujoco').__version__} and take a "
           f"finite mj_step; written to {Path(args.out).resolve()}")
 
-    ws = Workspace(get_scale(args.scale))
+    ws = Workspace(get_scale(args.scale), workers=workers)
     budget = Budget(args.budget_minutes)
     print(f"\nthe default study at scale {args.scale}: baseline capture, survey, GNN training, optimizer comparison, "
-          "design table, renders")
+          f"design table, renders ({workers} evaluator worker{'s' if workers > 1 else ''})")
     results = studies.run("default", ws, budget)
     print(summary(f"default study ({budget.elapsed / 60:.1f} min)", results, ws, reports=False))
     base = results[0]
@@ -164,6 +180,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="models", help="where the shape models are written")
     p.add_argument("--scale", default="quick", choices=("smoke", "quick", "paper"), help="scale of the default study")
     p.add_argument("--budget-minutes", type=float, default=None, help="stop the study cleanly after this long")
+    p.add_argument("--workers", type=int, default=None,
+                   help="evaluator workers (default: 2 on a machine of 2 cores or more, else 1; "
+                        "1 simulates in this process)")
     p.add_argument("--mjx-step", action="store_true", help="also take one jitted mjx.step per model (slow)")
     p.set_defaults(func=_cmd_main)
     return parser
