@@ -5,7 +5,9 @@ columns and the sampled combination of each particle are the same).  The
 integer-coded run carries the combination as an 18th variable x_int in
 1..180 under MDPSO's discrete update; the GNN-aided run has the recommender
 trained by the training study pick each particle's combination from a
-subgraph around its cached one.  Both stop by SPEC's rules (15 iterations
+subgraph around its cached one.  The two runs advance in turn, one iteration
+each, so a comparison cut short by the wall-clock budget (the paper scale
+takes days on one machine) reports both at the same stage.  Both stop by SPEC's rules (15 iterations
 without an improvement beyond 1e-5) or at the scale's iteration budget,
 checkpointing after every iteration, so a run cut by the wall-clock budget
 resumes where it stopped.
@@ -124,6 +126,18 @@ def _optimize(ws: Workspace, run: str, evaluator, budget: Budget, beta: float):
     return minimize(problem, params, seed=sc.seed, checkpoint=ckpt, progress=ws.progress, stop=budget)
 
 
+def _one_iteration(budget: Budget):
+    """A stop rule for one turn of a run: after one iteration, or when ``budget`` is spent."""
+    asked = 0
+
+    def stop() -> bool:
+        nonlocal asked
+        asked += 1
+        return asked > 1 or budget()
+
+    return stop
+
+
 def _record(result, evaluator) -> dict:
     from tnmjx.optimize.encodings import designs_of
 
@@ -157,18 +171,31 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     path = ws.study_dir(NAME) / "results.json"
     runs: dict[str, dict] = {}
     ev = ws.evaluator(budget, beta=beta)
+    pending = list(RUNS)
     try:
-        for name in RUNS:
-            if budget():
-                break
-            try:
-                result = _optimize(ws, name, ev, budget, beta)
-            except BudgetExhausted:
-                break
-            runs[name] = _record(result, ev)
-            if name == "gnn":
-                runs[name]["n_evals_with_dataset"] = runs[name]["n_evals"] + n_dataset
-            write_json(path, {"name": NAME, "scale": sc.name, "complete": False, "progress": "", "runs": runs})
+        # The runs advance in turn, one iteration each, so a comparison the budget cuts short
+        # compares the two at (nearly) the same iteration instead of one finished run and one
+        # not started.  Each run's iterations depend only on its own checkpoint, so the turns
+        # change no result (test_compare_resumed_after_budget_equals_uninterrupted).
+        while pending and not budget():
+            for name in list(pending):
+                if budget():
+                    break
+                try:
+                    result = _optimize(ws, name, ev, _one_iteration(budget), beta)
+                except BudgetExhausted:
+                    break
+                if result.n_iter == 0:
+                    continue
+                runs[name] = _record(result, ev)
+                if name == "gnn":
+                    runs[name]["n_evals_with_dataset"] = runs[name]["n_evals"] + n_dataset
+                if runs[name]["done"]:
+                    pending.remove(name)
+                write_json(path, {"name": NAME, "scale": sc.name, "complete": False, "progress": "", "runs": runs})
+            else:
+                continue
+            break  # the budget ran out between two turns or inside an iteration
     finally:
         ev.close()
     done = [n for n in RUNS if runs.get(n, {}).get("done")]

@@ -164,27 +164,35 @@ def test_budget_stops_cleanly_and_resumes_without_simulating_twice(tmp_path):
 
 
 def test_compare_resumed_after_budget_equals_uninterrupted(pipeline, tmp_path):
-    """A comparison cut by the budget and resumed gives the uninterrupted run's history."""
+    """Runs cut by the budget stand at the same iteration (they take turns); resumed, they finish as uninterrupted."""
     import shutil
 
     src, _ = pipeline
     ref = read_json(_ws(src).study_dir("compare") / "results.json")
-    ws = _ws(tmp_path)
-    # reuse the pipeline's survey and training (and its store, so nothing is re-simulated) but no checkpoints
-    shutil.copytree(_ws(src).state_dir, ws.state_dir, dirs_exist_ok=True)
-    for p in ws.state_dir.glob("mdpso_*.npz"):
-        p.unlink()
-    for name in ("survey", "training"):
-        shutil.copytree(_ws(src).study_dir(name), ws.study_dir(name), dirs_exist_ok=True)
-    cut = studies.module("compare").run(ws, StopAfter(2))  # the initial population of the first run only
-    assert not cut["complete"]
-    assert cut["runs"]["integer"]["stop_reason"] == "budget" and cut["runs"]["integer"]["n_iter"] == 1
-    assert "gnn" not in cut["runs"]
-    done = studies.module("compare").run(ws, Budget())
-    assert done["complete"]
-    for name in ("integer", "gnn"):
-        key = lambda h: [(e["iteration"], e["best_f"], e["best_v"], e["n_evals"]) for e in h]  # noqa: E731
-        assert key(done["runs"][name]["history"]) == key(ref["runs"][name]["history"])
+    key = lambda h: [(e["iteration"], e["best_f"], e["best_v"], e["n_evals"]) for e in h]  # noqa: E731
+    both_cut = 0
+    for n in (2, 5, 8, 11):
+        ws = _ws(tmp_path / f"cut{n}")
+        # reuse the pipeline's survey and training (and its store, so nothing is re-simulated) but no checkpoints
+        shutil.copytree(_ws(src).state_dir, ws.state_dir, dirs_exist_ok=True)
+        for p in ws.state_dir.glob("mdpso_*.npz"):
+            p.unlink()
+        for name in ("survey", "training"):
+            shutil.copytree(_ws(src).study_dir(name), ws.study_dir(name), dirs_exist_ok=True)
+        cut = studies.module("compare").run(ws, StopAfter(n))
+        iters = {name: cut["runs"].get(name, {}).get("n_iter", 0) for name in ("integer", "gnn")}
+        if cut["complete"]:
+            continue
+        # the integer-coded run goes first in each turn: it is level with the GNN-aided run or one ahead
+        assert iters["integer"] - iters["gnn"] in (0, 1), (n, iters)
+        both_cut += iters["gnn"] >= 1 and not cut["runs"]["gnn"]["done"]
+        for name, r in cut["runs"].items():  # each cut history is the start of the uninterrupted one
+            assert key(r["history"]) == key(ref["runs"][name]["history"])[: len(r["history"])]
+        done = studies.module("compare").run(ws, Budget())
+        assert done["complete"]
+        for name in ("integer", "gnn"):
+            assert key(done["runs"][name]["history"]) == key(ref["runs"][name]["history"])
+    assert both_cut >= 1  # some cut stopped both runs part-way
 
 
 def test_prerequisites_and_bad_input_are_named(tmp_path):
