@@ -268,6 +268,10 @@ def report(ws: Workspace, started: float | None = None) -> Path:
         rep.table(["optimizer", "best f_MU", "feasible", "fuel, kg", "I_CQI", "N_L", "combination", "iterations",
                    "stopped by", "iteration of convergence", "evaluations to within 1e-4", "evaluations",
                    "evaluations incl. data set", "wall, min"], rows)
+        if not res["complete"]:
+            at = ", ".join(f"{LABELS[n]} at iteration {runs[n]['n_iter']}" for n in RUNS if n in runs)
+            rep.para(f"The runs take turns, one iteration each, and are not finished: so far {at} (of at most "
+                     f"{sc.max_iter}). Every figure above is the best so far and will change as they go on.")
         if sc.name != "paper":
             rep.para(f"At the `{sc.name}` scale the runs are a few iterations of a tiny swarm: the table shows "
                      "that the comparison runs end to end, not which optimizer is better.")

@@ -186,6 +186,8 @@ def test_compare_resumed_after_budget_equals_uninterrupted(pipeline, tmp_path):
         # the integer-coded run goes first in each turn: it is level with the GNN-aided run or one ahead
         assert iters["integer"] - iters["gnn"] in (0, 1), (n, iters)
         both_cut += iters["gnn"] >= 1 and not cut["runs"]["gnn"]["done"]
+        if iters["gnn"] >= 1:
+            assert "take turns" in (ws.study_dir("compare") / "report.md").read_text()
         for name, r in cut["runs"].items():  # each cut history is the start of the uninterrupted one
             assert key(r["history"]) == key(ref["runs"][name]["history"])[: len(r["history"])]
         done = studies.module("compare").run(ws, Budget())
