@@ -379,18 +379,18 @@ def workspace_from(args) -> Workspace:
 
 def main_for(name: str, run: Callable[[Workspace, Budget], dict], argv: list[str] | None = None) -> int:
     """The thin ``main`` of a study module."""
-    from tnmjx.errors import TnmjxError
+    from tnmjx.interrupt import run_command
 
     parser = argparse.ArgumentParser(prog=f"studies.{name}", description=f"the {name} study")
     add_arguments(parser)
     args = parser.parse_args(argv)
-    try:
+
+    def _run() -> int:
         result = run(workspace_from(args), Budget(args.budget_minutes))
-    except TnmjxError as exc:
-        print(f"{name}: error: {exc}")
-        return 2
-    print(f"{name}: {'complete' if result.get('complete') else 'incomplete'} -- {result.get('progress', '')}")
-    return 0
+        print(f"{name}: {'complete' if result.get('complete') else 'incomplete'} -- {result.get('progress', '')}")
+        return 0
+
+    return run_command(name, _run)
 
 
 # ---------------------------------------------------------------------------

@@ -62,3 +62,22 @@ def test_main_job_workers_default_and_bad_value(tmp_path, capsys):
     out = tmp_path / "models"
     assert main(["main", "--out", str(out), "--workers", "0"]) == 2
     assert "workers" in capsys.readouterr().err and not out.exists()
+
+
+def test_sigterm_ends_a_long_command_like_an_interrupt():
+    """A background job (SIGINT ignored, as a shell starts it) stopped with SIGTERM ends with one line and 143."""
+    import signal
+
+    code = ("import signal, sys; signal.signal(signal.SIGINT, signal.SIG_IGN); from tnmjx.cli import main; "
+            "sys.exit(main(['simulate', '--fidelity', 'reference']))")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        first = proc.stderr.read(1)  # the mission's progress bar has started: the command is running
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    err = first + err
+    assert proc.returncode == 143, err[-2000:]
+    assert "terminated" in err and "run the same command again to resume" in err and "Traceback" not in err
+    assert "fuel" not in out  # it did not run to the end

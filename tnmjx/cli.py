@@ -21,6 +21,7 @@ import sys
 from pathlib import Path
 
 from tnmjx.errors import DesignError, TnmjxError
+from tnmjx.interrupt import run_command
 
 
 def _cmd_models(args) -> int:
@@ -190,17 +191,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    try:
-        return args.func(args)
-    except TnmjxError as exc:
-        print(f"tnmjx: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        # every finished batch is committed to the evaluation store and every finished iteration to
-        # its checkpoint, so the same command resumes; only the batches in flight are simulated again
-        print("\ntnmjx: interrupted; what finished is kept: run the same command again to resume",
-              file=sys.stderr)
-        return 130
+    # every finished batch is committed to the evaluation store and every finished iteration to its
+    # checkpoint, so a command stopped by Ctrl-C or SIGTERM resumes: only the batches in flight are lost
+    return run_command("tnmjx", lambda: args.func(args))
 
 
 if __name__ == "__main__":
