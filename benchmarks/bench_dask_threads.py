@@ -9,8 +9,8 @@ This script measures what the cap is worth, on one warm cluster:
   - designs: ``--n`` baseline-shape designs that differ in aiming offsets and
     speeds (one physics step for all, so every batch is full:
     ``--max-batch``, default 4);
-  - mission: the reference mission cut at ``--t-end`` (default 3 s), the
-    production fidelity;
+  - mission: the reference mission cut at ``--t-end`` (default 4 s), at
+    ``--fidelity`` (default ``reference``, the studies' fidelity);
   - cluster: ``--workers`` (default 2) worker processes, one Dask thread each,
     started once and warmed (JIT and shape models) before timing;
   - passes alternate capped (``nthread = cores // workers``) and uncapped
@@ -21,7 +21,7 @@ This script measures what the cap is worth, on one warm cluster:
 
 Writes benchmarks/results/bench_dask_threads.json.
 
-    python benchmarks/bench_dask_threads.py [--n 16] [--t-end 3] [--repeat 3]
+    python benchmarks/bench_dask_threads.py [--n 16] [--t-end 4] [--fidelity reference] [--repeat 5]
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ from _common import load_average, write_result
 from tnmjx.design import baseline
 from tnmjx.evaluate import EvaluateConfig, Store, evaluate
 from tnmjx.evaluate.dask_backend import local_nthread
-from tnmjx.sim import PRODUCTION, MissionConfig, SimConfig
+from tnmjx.sim import PRODUCTION, REFERENCE, MissionConfig, SimConfig
 
 OUT = Path(__file__).resolve().parent / "results" / "bench_dask_threads.json"
 
@@ -65,17 +65,19 @@ def one_pass(ds, sim, address, max_batch, folder, tag):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=16)
-    ap.add_argument("--t-end", type=float, default=3.0)
+    ap.add_argument("--t-end", type=float, default=4.0)
+    ap.add_argument("--fidelity", choices=("reference", "production"), default="reference")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--max-batch", type=int, default=4)
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args()
     from distributed import Client, LocalCluster
 
     cores = os.cpu_count() or 1
     capped_n = local_nthread(args.workers, cores)
-    base = SimConfig(mission=MissionConfig().shortened(args.t_end), fidelity=PRODUCTION)
+    fidelity = {"reference": REFERENCE, "production": PRODUCTION}[args.fidelity]
+    base = SimConfig(mission=MissionConfig().shortened(args.t_end), fidelity=fidelity)
     sims = {"capped": dataclasses.replace(base, nthread=capped_n),
             "uncapped": dataclasses.replace(base, nthread=cores)}
     ds = designs(args.n)
@@ -104,7 +106,8 @@ def main() -> None:
     result = {
         "what": "Dask local cluster: C-engine threads per worker, cores // workers vs all cores",
         "machine": {"cores": cores, "platform": platform.platform(), "python": platform.python_version()},
-        "settings": {"n": args.n, "t_end_s": args.t_end, "workers": args.workers, "max_batch": args.max_batch,
+        "settings": {"n": args.n, "t_end_s": args.t_end, "fidelity": args.fidelity, "workers": args.workers,
+                     "max_batch": args.max_batch,
                      "repeat": args.repeat, "nthread_capped": capped_n, "nthread_uncapped": cores},
         "wall_s": times, "batch_s": batch,
         "median_wall_s": med,

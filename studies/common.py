@@ -379,7 +379,7 @@ def workspace_from(args) -> Workspace:
 
 def main_for(name: str, run: Callable[[Workspace, Budget], dict], argv: list[str] | None = None) -> int:
     """The thin ``main`` of a study module."""
-    from tnmjx.interrupt import run_command
+    from tnmjx.command import run_command
 
     parser = argparse.ArgumentParser(prog=f"studies.{name}", description=f"the {name} study")
     add_arguments(parser)

@@ -81,3 +81,23 @@ def test_sigterm_ends_a_long_command_like_an_interrupt():
     assert proc.returncode == 143, err[-2000:]
     assert "terminated" in err and "run the same command again to resume" in err and "Traceback" not in err
     assert "fuel" not in out  # it did not run to the end
+
+
+def test_a_command_logs_warnings_but_not_libraries_info_lines():
+    """A library's module-level logging.debug (mujoco.mjx makes one) must not turn on INFO lines (Dask's)."""
+    code = (
+        "import logging, sys\n"
+        "from tnmjx.command import run_command\n"
+        "def work():\n"
+        "    logging.debug('picking a device')  # what mujoco.mjx does: basicConfig() if the root has no handler\n"
+        "    log = logging.getLogger('distributed.scheduler')\n"
+        "    log.setLevel(logging.INFO)\n"
+        "    log.info('State start')\n"
+        "    log.warning('a real warning')\n"
+        "    return 0\n"
+        "sys.exit(run_command('probe', work))\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "State start" not in proc.stderr
+    assert "WARNING distributed.scheduler: a real warning" in proc.stderr

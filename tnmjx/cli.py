@@ -20,8 +20,8 @@ import os
 import sys
 from pathlib import Path
 
+from tnmjx.command import run_command
 from tnmjx.errors import DesignError, TnmjxError
-from tnmjx.interrupt import run_command
 
 
 def _cmd_models(args) -> int:
