@@ -337,6 +337,25 @@ class Report:
         return path
 
 
+def store_throughput(batches: list[dict], gap_s: float = 600.0) -> dict:
+    """Missions a minute the store's batches were committed at, over the spells of running.
+
+    ``batches``: :meth:`tnmjx.evaluate.Store.batches` rows.  Commits more than ``gap_s`` apart
+    separate two runs; each run counts from its first commit (whose batch started before it and is
+    left out) to its last.  Returns missions counted, running seconds and missions per minute
+    (``per_min`` None where no run has two commits).
+    """
+    times = sorted((b["committed_at"], b["size"]) for b in batches if b.get("committed_at") is not None)
+    missions, running = 0, 0.0
+    for k in range(1, len(times)):
+        dt = times[k][0] - times[k - 1][0]
+        if dt <= gap_s:
+            missions += times[k][1]
+            running += dt
+    return {"missions": missions, "running_s": running,
+            "per_min": 60.0 * missions / running if running > 0 else None}
+
+
 def scale_note(scale: Scale) -> str:
     mission = "the full 35 s mission" if scale.t_end is None else f"a mission shortened to {scale.t_end} s"
     return (f"Scale `{scale.name}`: {mission}, {scale.fidelity} fidelity, C engine "

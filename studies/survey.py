@@ -29,6 +29,7 @@ from studies.common import (
     read_json,
     save_figure,
     scale_note,
+    store_throughput,
     write_json,
 )
 from tnmjx.errors import BudgetExhausted
@@ -104,7 +105,8 @@ def _stored_so_far(ws: Workspace, ev) -> dict:
     rows = _rows([designs[i] for i in idx], [divmod(i, sc.survey_nodes) for i in idx], out, f)
     return {"rows": rows, "beta": beta, "beta_source": f"provisional: {source} so far",
             "n_subgraphs": sc.survey_subgraphs, "n_nodes": sc.survey_nodes,
-            "mission_wall_s_median": float(np.median(out["wall_time"]))}
+            "mission_wall_s_median": float(np.median(out["wall_time"])),
+            "throughput": store_throughput(ev.store.batches())}
 
 
 def run(ws: Workspace, budget: Budget | None = None) -> dict:
@@ -239,9 +241,16 @@ def report(ws: Workspace, started: float | None = None) -> Path:
         rep.heading("Outcomes")
     else:
         rep.heading("Outcomes so far")
-        rep.para(f"The {n} missions of the data set's plan simulated so far (of {res['n_subgraphs'] * res['n_nodes']}):"
+        n_plan = res["n_subgraphs"] * res["n_nodes"]
+        rep.para(f"The {n} missions of the data set's plan simulated so far (of {n_plan}):"
                  " the plan is seeded and random, so they are a random part of it, but every figure below will "
                  "change as the survey goes on. beta is provisional until the data set is complete.")
+        tp = res.get("throughput") or {}
+        if tp.get("per_min"):
+            left = n_plan - n
+            rep.para(f"The store committed {tp['per_min']:.2f} missions a minute over its "
+                     f"{tp['running_s'] / 3600:.1f} h of running so far (every worker together); at that rate "
+                     f"the {left} missions left need about {left / tp['per_min'] / 60:.1f} h.")
     rep.table(["quantity", "value"], [
         ["missions", n],
         ["success rate", f"{ok.mean():.1%} ({ok.sum()} of {n})"],

@@ -247,3 +247,16 @@ def test_reports_without_their_state_are_run_again(pipeline, tmp_path):
     ref_res = studies.module("refine").run(ws, Budget())
     assert ref_res["complete"]
     assert ref_res["runs"]["gnn"]["design0"] == res["runs"]["gnn"]["best_design"]
+
+
+def test_store_throughput_counts_the_spells_of_running():
+    from studies.common import store_throughput
+
+    # run 1: commits at 0, 60, 120 s (4 + 2 missions after the first); a 2-hour pause; run 2: 0 and 30 s later
+    t = [0.0, 60.0, 120.0, 7320.0, 7350.0]
+    sizes = [8, 4, 2, 1, 3]
+    tp = store_throughput([{"committed_at": c, "size": n} for c, n in zip(t, sizes, strict=True)])
+    assert tp["missions"] == 4 + 2 + 3 and tp["running_s"] == 150.0
+    assert tp["per_min"] == pytest.approx(60 * 9 / 150)
+    assert store_throughput([{"committed_at": 5.0, "size": 2}])["per_min"] is None
+    assert store_throughput([])["missions"] == 0
