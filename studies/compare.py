@@ -113,12 +113,11 @@ def _fresh_checkpoint(ws: Workspace, run: str, beta: float) -> None:
     write_json(meta, want)
 
 
-def _optimize(ws: Workspace, run: str, evaluator, budget: Budget, beta: float):
+def _optimize(ws: Workspace, run: str, problem, budget: Budget):
+    """One turn of ``run``: resume it from its checkpoint, or start it, until ``budget`` says stop."""
     from tnmjx.optimize import MDPSOParams, minimize, resume
 
     sc = ws.scale
-    problem = _problem(ws, run, evaluator)
-    _fresh_checkpoint(ws, run, beta)
     ckpt = checkpoint_path(ws, run)
     if ckpt.is_file():
         return resume(ckpt, problem, max_iter=sc.max_iter, progress=ws.progress, stop=budget)
@@ -173,17 +172,24 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     ev = ws.evaluator(budget, beta=beta)
     pending = list(RUNS)
     try:
+        problems = {}
+        for name in RUNS:
+            _fresh_checkpoint(ws, name, beta)
+            problems[name] = _problem(ws, name, ev)
         # The runs advance in turn, one iteration each, so a comparison the budget cuts short
         # compares the two at (nearly) the same iteration instead of one finished run and one
         # not started.  Each run's iterations depend only on its own checkpoint, so the turns
         # change no result (test_compare_resumed_after_budget_equals_uninterrupted).
-        while pending and not budget():
+        stopped = False  # by the budget, between two turns or inside an iteration
+        while pending and not stopped:
             for name in list(pending):
                 if budget():
+                    stopped = True
                     break
                 try:
-                    result = _optimize(ws, name, ev, _one_iteration(budget), beta)
+                    result = _optimize(ws, name, problems[name], _one_iteration(budget))
                 except BudgetExhausted:
+                    stopped = True
                     break
                 if result.n_iter == 0:
                     continue
@@ -193,9 +199,6 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
                 if runs[name]["done"]:
                     pending.remove(name)
                 write_json(path, {"name": NAME, "scale": sc.name, "complete": False, "progress": "", "runs": runs})
-            else:
-                continue
-            break  # the budget ran out between two turns or inside an iteration
     finally:
         ev.close()
     done = [n for n in RUNS if runs.get(n, {}).get("done")]
