@@ -11,7 +11,8 @@ This script measures what the cap is worth, on one warm cluster:
     ``--max-batch``, default 4);
   - mission: the reference mission cut at ``--t-end`` (default 4 s), at
     ``--fidelity`` (default ``reference``, the studies' fidelity);
-  - cluster: ``--workers`` (default 2) worker processes, one Dask thread each,
+  - cluster: ``--workers`` (default 2) worker processes, one Dask thread each
+    (:func:`tnmjx.evaluate.dask_backend.local_cluster`, as the evaluator builds it),
     started once and warmed (JIT and shape models) before timing;
   - passes alternate capped (``nthread = cores // workers``) and uncapped
     (``nthread = cores``), each into a fresh store, ``--repeat`` times each;
@@ -28,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import logging
 import os
 import platform
 import statistics
@@ -40,7 +40,7 @@ from _common import load_average, write_result
 
 from tnmjx.design import baseline
 from tnmjx.evaluate import EvaluateConfig, Store, evaluate
-from tnmjx.evaluate.dask_backend import local_nthread
+from tnmjx.evaluate.dask_backend import local_cluster, local_nthread
 from tnmjx.sim import PRODUCTION, REFERENCE, MissionConfig, SimConfig
 
 OUT = Path(__file__).resolve().parent / "results" / "bench_dask_threads.json"
@@ -72,7 +72,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args()
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     cores = os.cpu_count() or 1
     capped_n = local_nthread(args.workers, cores)
@@ -84,9 +84,7 @@ def main() -> None:
     load_before = load_average()
     times = {k: [] for k in sims}
     batch = {k: [] for k in sims}
-    with (LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                       dashboard_address=None, silence_logs=logging.ERROR,
-                       scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}) as cluster,
+    with (local_cluster(args.workers) as cluster,
           Client(cluster),
           tempfile.TemporaryDirectory() as folder):
         address = cluster.scheduler_address

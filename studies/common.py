@@ -389,9 +389,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
+def check_workers(workers) -> int:
+    """``workers`` if it is a positive integer; else a DesignError naming the field."""
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise DesignError("workers", f"value {workers!r} must be a positive integer", ">= 1")
+    return workers
+
+
 def workspace_from(args) -> Workspace:
-    if isinstance(args.workers, bool) or args.workers < 1:
-        raise DesignError("workers", f"value {args.workers!r} must be a positive integer", ">= 1")
+    check_workers(args.workers)
     return Workspace(get_scale(args.scale), Path(args.results), Path(args.renders), args.workers,
                      args.scheduler, not args.quiet)
 

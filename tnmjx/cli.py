@@ -21,7 +21,7 @@ import sys
 from pathlib import Path
 
 from tnmjx.command import run_command
-from tnmjx.errors import DesignError, TnmjxError
+from tnmjx.errors import TnmjxError
 
 
 def _cmd_models(args) -> int:
@@ -111,13 +111,11 @@ def _cmd_main(args) -> int:
     """The main job: the model family, then the default study (baseline capture + quick optimizer comparison)."""
     import studies
     from studies.cli import summary
-    from studies.common import Budget, Workspace, get_scale
+    from studies.common import Budget, Workspace, check_workers, get_scale
     from tnmjx.design import N_COMBINATIONS, N_CONTINUOUS, baseline
     from tnmjx.model.validate import format_reports, write_models
 
-    workers = main_workers() if args.workers is None else args.workers
-    if workers < 1:
-        raise DesignError("workers", f"value {workers!r} must be a positive integer", ">= 1")
+    workers = main_workers() if args.workers is None else check_workers(args.workers)
     print("tnmjx: design space and model family")
     print(f"  {N_CONTINUOUS} continuous variables, {N_COMBINATIONS} combinations "
           "(5 thrusters x 3 materials x 12 net shapes)")

@@ -51,6 +51,27 @@ def job_for_worker(job: BatchJob, nthread: int | None) -> BatchJob:
     return dataclasses.replace(job, sim=dataclasses.replace(job.sim, nthread=nthread))
 
 
+def local_cluster(workers: int):
+    """A ``LocalCluster`` of ``workers`` single-threaded worker processes on 127.0.0.1, without a dashboard."""
+    from distributed import LocalCluster
+
+    # The scheduler opens an HTTP server (health and metrics routes) even without the
+    # dashboard, on port 8787 unless told otherwise: a free port on 127.0.0.1 instead, so a
+    # second cluster on the machine neither collides nor warns.
+    try:
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                            dashboard_address=None, silence_logs=logging.ERROR,
+                            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
+    except RuntimeError as exc:
+        # Most often a script without a main guard: each spawned worker imports the main module,
+        # runs the script's top level again and fails there before it can serve.
+        raise TnmjxError(
+            f"workers: the local Dask cluster's {workers} worker processes did not start "
+            f"({exc}). Worker processes are spawned and import the main module, so a script that "
+            "evaluates with workers > 1 must do so under `if __name__ == \"__main__\":`"
+        ) from exc
+
+
 class ShapeModelPlugin(_WorkerPlugin):
     """Holds a worker process's :class:`ShapeModelCache` and its C-engine thread cap.
 
@@ -92,7 +113,7 @@ class DaskBackend:
 
     def __enter__(self) -> DaskBackend:
         try:
-            from distributed import Client, LocalCluster
+            from distributed import Client
         except ImportError:
             raise TnmjxError("distributed evaluation needs dask.distributed (pip install 'tnmjx[dist]')") from None
         if self.config.scheduler is not None:
@@ -101,21 +122,7 @@ class DaskBackend:
             except OSError as exc:
                 raise TnmjxError(f"scheduler: cannot connect to {self.config.scheduler!r}: {exc}") from None
         else:
-            # The scheduler opens an HTTP server (health and metrics routes) even without the
-            # dashboard, on port 8787 unless told otherwise: a free port on 127.0.0.1 instead, so a
-            # second cluster on the machine neither collides nor warns.
-            try:
-                self.cluster = LocalCluster(n_workers=self.config.workers, threads_per_worker=1, processes=True,
-                                            host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR,
-                                            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
-            except RuntimeError as exc:
-                # Most often a script without a main guard: each spawned worker imports the main module,
-                # runs the script's top level again and fails there before it can serve.
-                raise TnmjxError(
-                    f"workers: the local Dask cluster's {self.config.workers} worker processes did not start "
-                    f"({exc}). Worker processes are spawned and import the main module, so a script that "
-                    "evaluates with workers > 1 must do so under `if __name__ == \"__main__\":`"
-                ) from exc
+            self.cluster = local_cluster(self.config.workers)
             self.client = Client(self.cluster)
         nthread = None if self.cluster is None else local_nthread(self.config.workers)
         self.client.register_plugin(ShapeModelPlugin(nthread), name=PLUGIN_NAME)
