@@ -72,7 +72,9 @@ def test_sigterm_ends_a_long_command_like_an_interrupt():
             "sys.exit(main(['simulate', '--fidelity', 'reference']))")
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        first = proc.stderr.read(1)  # the mission's progress bar has started: the command is running
+        first = ""
+        while "tick/s" not in first and proc.poll() is None:  # the mission loop is running
+            first += proc.stderr.read(1)
         proc.send_signal(signal.SIGTERM)
         out, err = proc.communicate(timeout=120)
     finally:
