@@ -68,8 +68,8 @@ def test_sigterm_ends_a_long_command_like_an_interrupt():
     """A background job (SIGINT ignored, as a shell starts it) stopped with SIGTERM ends with one line and 143."""
     import signal
 
-    code = ("import signal, sys; signal.signal(signal.SIGINT, signal.SIG_IGN); from tnmjx.cli import main; "
-            "sys.exit(main(['simulate', '--fidelity', 'reference']))")
+    code = ("import signal; signal.signal(signal.SIGINT, signal.SIG_IGN); from tnmjx.cli import entry; "
+            "entry(['simulate', '--fidelity', 'reference'])")
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         first = ""
@@ -83,6 +83,61 @@ def test_sigterm_ends_a_long_command_like_an_interrupt():
     assert proc.returncode == 143, err[-2000:]
     assert "terminated" in err and "run the same command again to resume" in err and "Traceback" not in err
     assert "fuel" not in out  # it did not run to the end
+
+
+def test_a_stop_during_a_jax_compilation_exits_143_not_a_crash():
+    """SIGTERM while the main thread waits on an XLA compilation: the compilation goes on in XLA's threads.
+
+    Ended with ``sys.exit``, the interpreter's finalization then crashes in that thread (SIGSEGV or SIGABRT:
+    exit status -11 or -6); :func:`exit_process` skips the finalization once the command has unwound.
+    """
+    code = (
+        "import os, signal, sys, threading\n"
+        "signal.signal(signal.SIGINT, signal.SIG_IGN)\n"
+        "import jax, jax.numpy as jnp\n"
+        "from tnmjx.command import exit_process, run_command\n"
+        "def chain(x):\n"
+        "    for i in range(1000):\n"
+        "        x = jnp.sin(x) * 1.0001 + jnp.cos(x * i)\n"
+        "    return x\n"
+        "def work():\n"
+        "    lowered = jax.jit(chain).lower(jnp.ones(3))  # traced; XLA's compilation takes seconds\n"
+        "    kill = lambda: os.kill(os.getpid(), signal.SIGTERM)\n"
+        "    threading.Timer(0.3, kill).start()\n"
+        "    lowered.compile()\n"
+        "    print('compiled before the signal', file=sys.stderr)\n"
+        "    return 0\n"
+        "exit_process(run_command('probe', work))\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 143, proc.stderr[-2000:]
+    assert "probe: terminated" in proc.stderr and "compiled before the signal" not in proc.stderr
+
+
+def test_a_lost_stop_is_raised_again_at_the_next_check(monkeypatch):
+    """A SIGTERM whose raise Python ignores (it came inside a __del__) still stops the command at check_stop."""
+    import os
+    import signal
+
+    import pytest
+
+    from tnmjx.command import Terminated, check_stop, sigterm_as_interrupt
+
+    lost = []
+    monkeypatch.setattr(sys, "unraisablehook", lambda u: lost.append(u.exc_type))
+
+    class SignalledInDel:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(1000):  # the handler runs here, and its exception is ignored
+                pass
+
+    with sigterm_as_interrupt():
+        SignalledInDel()
+        assert lost == [Terminated], "the first raise was lost"
+        with pytest.raises(Terminated):
+            check_stop()
+    check_stop()  # nothing is pending once the block has ended
 
 
 def test_a_command_logs_warnings_but_not_libraries_info_lines():

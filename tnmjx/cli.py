@@ -17,10 +17,10 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 from pathlib import Path
+from typing import NoReturn
 
-from tnmjx.command import run_command
+from tnmjx.command import exit_process, run_command
 from tnmjx.errors import TnmjxError
 
 
@@ -194,5 +194,10 @@ def main(argv: list[str] | None = None) -> int:
     return run_command("tnmjx", lambda: args.func(args))
 
 
+def entry(argv: list[str] | None = None) -> NoReturn:
+    """The ``tnmjx`` program: :func:`main`, ended by :func:`tnmjx.command.exit_process`."""
+    exit_process(main(argv))
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -17,16 +17,37 @@ SIGTERM.  While :func:`run_command` runs a command, SIGTERM raises
 finished batch is already committed and every finished optimizer iteration
 checkpointed, and the command ends with one line and the conventional exit
 status (130 for SIGINT, 143 for SIGTERM) instead of a traceback.
+
+Two ways a stop could still go wrong are closed here:
+
+- The raise can be lost.  Python ignores an exception raised in a
+  ``__del__`` or a weakref callback (it prints "Exception ignored in"), and
+  a signal's handler runs wherever the main thread executes next, which may
+  be such a place.  So the handler also sets a flag, and the mission loop
+  calls :func:`check_stop` once a control period: a lost stop is raised
+  again there.
+- The exit can crash.  JAX lets a stop interrupt a wait on an XLA
+  compilation (the MPC step compiles at the first control period of each
+  batch size), but the compilation goes on in XLA's thread pool, and when
+  the interpreter then finalizes, that thread crashes the process
+  (SIGSEGV in ``xla::ifrt::SingleDeviceSharding::Create``, or SIGABRT):
+  exit status 139 or 134 instead of 143.  :func:`exit_process`, which the
+  ``tnmjx`` program and the study modules end with, leaves a stopped
+  command with ``os._exit`` once its output is flushed.  By then every
+  ``with`` block has unwound (store and cluster closed); only the
+  interpreter's finalization is skipped.
 """
 
 from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import signal
 import sys
 import threading
 from collections.abc import Callable, Iterator
+from typing import NoReturn
 
 from tnmjx.errors import TnmjxError
 
@@ -39,6 +60,16 @@ class Terminated(KeyboardInterrupt):
     """SIGTERM arrived; unwinds like Ctrl-C."""
 
 
+#: the signal number of a SIGTERM that arrived within :func:`sigterm_as_interrupt`, until the block ends
+_pending: list[int] = []
+
+
+def check_stop() -> None:
+    """Raise :class:`Terminated` if SIGTERM arrived and its first raise was lost (see the module doc)."""
+    if _pending:
+        raise Terminated(_pending[0])
+
+
 @contextlib.contextmanager
 def sigterm_as_interrupt() -> Iterator[None]:
     """Within the block, SIGTERM raises :class:`Terminated` (main thread only; elsewhere nothing changes)."""
@@ -47,6 +78,7 @@ def sigterm_as_interrupt() -> Iterator[None]:
         return
 
     def _raise(signum, frame):
+        _pending[:] = [signum]
         raise Terminated(signum)
 
     previous = signal.signal(signal.SIGTERM, _raise)
@@ -54,6 +86,7 @@ def sigterm_as_interrupt() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
+        _pending.clear()
 
 
 def configure_logging(level: int = logging.WARNING) -> None:
@@ -80,3 +113,14 @@ def run_command(prog: str, func: Callable[[], int]) -> int:
         how = "terminated" if isinstance(exc, Terminated) else "interrupted"
         print(f"\n{prog}: {how}; what finished is kept: run the same command again to resume", file=sys.stderr)
         return EXIT_TERMINATED if isinstance(exc, Terminated) else EXIT_INTERRUPTED
+
+
+def exit_process(code: int) -> NoReturn:
+    """End the program with ``code``; a stopped command (130, 143) skips finalization (see the module doc)."""
+    if code in (EXIT_INTERRUPTED, EXIT_TERMINATED):
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):
+                stream.flush()
+        logging.shutdown()
+        os._exit(code)
+    sys.exit(code)

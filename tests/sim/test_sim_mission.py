@@ -55,6 +55,17 @@ def test_free_net_locks_all_twelve(baseline_shape):
     assert np.isnan(out.first_contact[0])
 
 
+def test_a_pending_stop_ends_the_mission_loop(baseline_shape, monkeypatch):
+    """The mission loop checks for a SIGTERM whose raise was lost (tnmjx.command.check_stop)."""
+    import signal
+
+    from tnmjx import command
+
+    monkeypatch.setattr(command, "_pending", [signal.SIGTERM])
+    with pytest.raises(command.Terminated):
+        run_mission(CEngine, baseline_shape, [baseline()], FAR, FREE_CLOSING, FAST)
+
+
 def test_segment_held_open_stalls_and_does_not_lock(baseline_shape):
     d = baseline()
     p = design_params(d)

@@ -38,6 +38,7 @@ from typing import Protocol
 import mujoco
 import numpy as np
 
+from tnmjx.command import check_stop
 from tnmjx.design import Design, Scenario
 from tnmjx.model.fields import ShapeModel, design_model
 from tnmjx.model.params import CLOSING, CORNER, NET, TETHER, DesignParams
@@ -416,6 +417,7 @@ def run_mission(
                  leave=False)
     try:
         for k in ticks:
+            check_stop()  # a SIGTERM whose raise was lost (tnmjx.command)
             t0 = k * tl.dt_control
             if record_every is not None and k % record_every == 0:
                 frames_t.append(t0)
