@@ -4,6 +4,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from tnmjx.cli import main
 from tnmjx.design import baseline
 
@@ -64,16 +66,21 @@ def test_main_job_workers_default_and_bad_value(tmp_path, capsys):
     assert "workers" in capsys.readouterr().err and not out.exists()
 
 
-def test_sigterm_ends_a_long_command_like_an_interrupt():
-    """A background job (SIGINT ignored, as a shell starts it) stopped with SIGTERM ends with one line and 143."""
+@pytest.mark.parametrize("when", ["start-up", "mission loop"])
+def test_sigterm_ends_a_long_command_like_an_interrupt(when):
+    """A background job (SIGINT ignored, as a shell starts it) stopped with SIGTERM ends with one line and 143.
+
+    At start-up the signal can land in JAX's compilation of the MPC step or in its garbage collector callback
+    (see tnmjx.command); in the mission loop, between control periods.
+    """
     import signal
 
     code = ("import signal; signal.signal(signal.SIGINT, signal.SIG_IGN); from tnmjx.cli import entry; "
             "entry(['simulate', '--fidelity', 'reference'])")
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        first = ""
-        while "tick/s" not in first and proc.poll() is None:  # the mission loop is running
+        first = proc.stderr.read(1)  # the command has set its handler and started
+        while when == "mission loop" and "tick/s" not in first and proc.poll() is None:
             first += proc.stderr.read(1)
         proc.send_signal(signal.SIGTERM)
         out, err = proc.communicate(timeout=120)
@@ -115,25 +122,31 @@ def test_a_stop_during_a_jax_compilation_exits_143_not_a_crash():
 
 
 def test_a_lost_stop_is_raised_again_at_the_next_check(monkeypatch):
-    """A SIGTERM whose raise Python ignores (it came inside a __del__) still stops the command at check_stop."""
+    """A SIGTERM whose raise Python ignores still stops the command at check_stop.
+
+    It came inside a garbage collector callback, as in JAX's ``_xla_gc_callback``, where it was seen lost.
+    """
+    import gc
     import os
     import signal
-
-    import pytest
 
     from tnmjx.command import Terminated, check_stop, sigterm_as_interrupt
 
     lost = []
     monkeypatch.setattr(sys, "unraisablehook", lambda u: lost.append(u.exc_type))
 
-    class SignalledInDel:
-        def __del__(self):
+    def signalled_in_callback(phase, info):
+        if phase == "start":
             os.kill(os.getpid(), signal.SIGTERM)
             for _ in range(1000):  # the handler runs here, and its exception is ignored
                 pass
 
     with sigterm_as_interrupt():
-        SignalledInDel()
+        gc.callbacks.append(signalled_in_callback)
+        try:
+            gc.collect()
+        finally:
+            gc.callbacks.remove(signalled_in_callback)
         assert lost == [Terminated], "the first raise was lost"
         with pytest.raises(Terminated):
             check_stop()

@@ -20,12 +20,14 @@ status (130 for SIGINT, 143 for SIGTERM) instead of a traceback.
 
 Two ways a stop could still go wrong are closed here:
 
-- The raise can be lost.  Python ignores an exception raised in a
-  ``__del__`` or a weakref callback (it prints "Exception ignored in"), and
-  a signal's handler runs wherever the main thread executes next, which may
-  be such a place.  So the handler also sets a flag, and the mission loop
-  calls :func:`check_stop` once a control period: a lost stop is raised
-  again there.
+- The raise can be lost.  A signal's handler runs wherever the main thread
+  executes Python next, and Python ignores an exception raised in a garbage
+  collector callback or a ``__del__`` (it prints "Exception ignored in").
+  JAX registers such a callback (``_xla_gc_callback``), and a SIGTERM that
+  lands in it used to be dropped: the command ran to its end and exited
+  with 0.  So the handler also sets a flag, and the mission loop (once a
+  control period) and the evaluator (once a batch is stored) call
+  :func:`check_stop`, which raises a lost stop again.
 - The exit can crash.  JAX lets a stop interrupt a wait on an XLA
   compilation (the MPC step compiles at the first control period of each
   batch size), but the compilation goes on in XLA's thread pool, and when

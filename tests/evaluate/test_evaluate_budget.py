@@ -17,6 +17,21 @@ def _designs() -> list[Design]:
     return [b.replace(combination=c, dx_1=0.1 * i) for i, c in enumerate((1, 1, 2, 2, 3, 3))]
 
 
+def test_a_lost_sigterm_stops_after_the_next_committed_batch(tmp_path, monkeypatch):
+    """A SIGTERM whose raise was lost (tnmjx.command.check_stop) ends the evaluation once a batch is stored."""
+    import signal
+
+    from tnmjx import command
+
+    monkeypatch.setattr(command, "_pending", [signal.SIGTERM])
+    sim = CountingSimulator()
+    with pytest.raises(command.Terminated):
+        evaluate(_designs(), config=EvaluateConfig(sim=SHORT, max_batch=2), store=tmp_path / "s.db", simulate_fn=sim)
+    assert len(sim.calls) == 1
+    with Store(tmp_path / "s.db") as st:
+        assert len(st) == len(sim.designs) == 2
+
+
 def test_stop_raises_after_a_committed_batch_and_rerun_finishes(tmp_path):
     designs = _designs()
     sim = CountingSimulator()
