@@ -380,7 +380,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scale", choices=tuple(SCALES), default="quick",
                         help="smoke (seconds, tests), quick (minutes), paper (the study's sizes, hours)")
     parser.add_argument("--budget-minutes", type=float, default=None,
-                        help="stop cleanly after this much wall time; rerun to resume (default: no limit)")
+                        help="stop cleanly after this much wall time; rerun to resume (default: %(default)s, no limit)")
     parser.add_argument("--workers", type=int, default=1,
                         help="evaluator workers (1: this process on every core; more: a local Dask cluster)")
     parser.add_argument("--scheduler", default=None, help="a Dask scheduler address to run the missions on")

@@ -122,12 +122,13 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     n_total = sc.survey_subgraphs * sc.survey_nodes
     meta = {"scenario": scenario_json(reference_scenario()), "fidelity": sc.fidelity,
             "t_end": sc.t_end, "beta": BETA_DEFAULT, "scale": sc.name}
+    chunk = max(1, min(10, sc.survey_subgraphs))
     ev = ws.evaluator(budget)
     try:
         ds = build_dataset(design_objective(ev), sc.survey_subgraphs, sc.survey_nodes,
                            n_combinations=catalogue.N_COMBINATIONS, n_continuous=17,
                            features=catalogue.feature_matrix(), seed=sc.seed, path=raw_path, metadata=meta,
-                           chunk=max(1, min(10, sc.survey_subgraphs)), progress=ws.progress)
+                           chunk=chunk, progress=ws.progress)
     except BudgetExhausted:
         n_sub = 0
         if raw_path.with_suffix(".npz").is_file():
@@ -138,7 +139,8 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
         finally:
             ev.close()
         res = {"name": NAME, "scale": sc.name, "complete": False,
-               "progress": f"{n_sub} of {sc.survey_subgraphs} subgraphs saved, {n_stored} missions in the store "
+               "progress": f"{n_sub} of {sc.survey_subgraphs} subgraphs saved to the data set (it saves them in chunks "
+                           f"of {chunk}), {n_stored} missions in the store "
                            f"(of {n_total} in the data set)", **so_far}
         return finish(ws, sys.modules[__name__], res, started)
     designs = designs_of(ds)
@@ -270,7 +272,7 @@ def report(ws: Workspace, started: float | None = None) -> Path:
         rel = spread / np.maximum(np.abs(np.nanmedian(f, axis=1)), 1e-12)
         of = "" if res["complete"] else f" (over the {len(f)} subgraphs whose every mission is done)"
         rep.para(f"Within a subgraph (one continuous design, different combinations) the objective spans "
-                 f"{fmt(float(np.median(spread)))} in the median ({fmt(float(np.median(rel)))} of the subgraph's "
+                 f"{fmt(float(np.median(spread)))} in the median ({fmt(float(np.median(rel)))} times the subgraph's "
                  f"median objective){of}: this spread, not the level, is what the recommender has to learn to rank.")
     for name, cap in (("subgraph_range.png", "Objective range (min-max) and median per subgraph, log scale"),
                       ("fuel_vs_attributes.png", "Fuel against thruster, material, N_k and K_cls")):
