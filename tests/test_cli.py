@@ -121,8 +121,9 @@ def test_a_stop_during_a_jax_compilation_exits_143_not_a_crash():
     assert "probe: terminated" in proc.stderr and "compiled before the signal" not in proc.stderr
 
 
-def test_a_lost_stop_is_raised_again_at_the_next_check(monkeypatch):
-    """A SIGTERM whose raise Python ignores still stops the command at check_stop.
+@pytest.mark.parametrize("signum", ["SIGTERM", "SIGINT"])
+def test_a_lost_stop_is_raised_again_at_the_next_check(monkeypatch, signum):
+    """A stop whose raise Python ignores still stops the command at check_stop.
 
     It came inside a garbage collector callback, as in JAX's ``_xla_gc_callback``, where it was seen lost.
     """
@@ -130,27 +131,52 @@ def test_a_lost_stop_is_raised_again_at_the_next_check(monkeypatch):
     import os
     import signal
 
-    from tnmjx.command import Terminated, check_stop, sigterm_as_interrupt
+    from tnmjx.command import Terminated, check_stop, stops_as_interrupts
 
+    signum = getattr(signal, signum)
+    raised = Terminated if signum == signal.SIGTERM else KeyboardInterrupt
     lost = []
     monkeypatch.setattr(sys, "unraisablehook", lambda u: lost.append(u.exc_type))
 
     def signalled_in_callback(phase, info):
         if phase == "start":
-            os.kill(os.getpid(), signal.SIGTERM)
+            os.kill(os.getpid(), signum)
             for _ in range(1000):  # the handler runs here, and its exception is ignored
                 pass
 
-    with sigterm_as_interrupt():
-        gc.callbacks.append(signalled_in_callback)
-        try:
-            gc.collect()
-        finally:
-            gc.callbacks.remove(signalled_in_callback)
-        assert lost == [Terminated], "the first raise was lost"
-        with pytest.raises(Terminated):
-            check_stop()
-    check_stop()  # nothing is pending once the block has ended
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)  # as in a foreground command
+    try:
+        with stops_as_interrupts():
+            gc.callbacks.append(signalled_in_callback)
+            try:
+                gc.collect()
+            finally:
+                gc.callbacks.remove(signalled_in_callback)
+            assert lost == [raised], "the first raise was lost"
+            with pytest.raises(raised) as exc:
+                check_stop()
+            assert exc.type is raised
+        check_stop()  # nothing is pending once the block has ended
+    except KeyboardInterrupt:
+        pytest.fail("the stop was raised where it should have been lost")
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def test_an_ignored_sigint_stays_ignored_and_handlers_are_restored():
+    import signal
+
+    from tnmjx.command import stops_as_interrupts
+
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # as a shell starts a background job
+    term = signal.getsignal(signal.SIGTERM)
+    try:
+        with stops_as_interrupts():
+            assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+            assert signal.getsignal(signal.SIGTERM) is not term
+        assert signal.getsignal(signal.SIGTERM) is term
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def test_a_command_logs_warnings_but_not_libraries_info_lines():

@@ -25,9 +25,9 @@ Two ways a stop could still go wrong are closed here:
   collector callback or a ``__del__`` (it prints "Exception ignored in").
   JAX registers such a callback (``_xla_gc_callback``), and a SIGTERM that
   lands in it used to be dropped: the command ran to its end and exited
-  with 0.  So the handler also sets a flag, and the mission loop (once a
-  control period) and the evaluator (once a batch is stored) call
-  :func:`check_stop`, which raises a lost stop again.
+  with 0.  So the handlers of SIGTERM and SIGINT also keep the signal, and
+  the mission loop (once a control period) and the evaluator (once a batch
+  is stored) call :func:`check_stop`, which raises a lost stop again.
 - The exit can crash.  JAX lets a stop interrupt a wait on an XLA
   compilation (the MPC step compiles at the first control period of each
   batch size), but the compilation goes on in XLA's thread pool, and when
@@ -62,32 +62,45 @@ class Terminated(KeyboardInterrupt):
     """SIGTERM arrived; unwinds like Ctrl-C."""
 
 
-#: the signal number of a SIGTERM that arrived within :func:`sigterm_as_interrupt`, until the block ends
+#: the signal that arrived within :func:`stops_as_interrupts`, until the block ends
 _pending: list[int] = []
 
 
 def check_stop() -> None:
-    """Raise :class:`Terminated` if SIGTERM arrived and its first raise was lost (see the module doc)."""
+    """Raise the stop again if SIGTERM or SIGINT arrived and its first raise was lost (see the module doc)."""
     if _pending:
-        raise Terminated(_pending[0])
+        if _pending[0] == signal.SIGTERM:
+            raise Terminated(_pending[0])
+        raise KeyboardInterrupt
 
 
 @contextlib.contextmanager
-def sigterm_as_interrupt() -> Iterator[None]:
-    """Within the block, SIGTERM raises :class:`Terminated` (main thread only; elsewhere nothing changes)."""
+def stops_as_interrupts() -> Iterator[None]:
+    """Within the block SIGTERM raises :class:`Terminated`, and both it and SIGINT are kept for :func:`check_stop`.
+
+    SIGINT is handled only where Python's own handler is installed (a background job ignores it, and
+    that stays so).  Main thread only; elsewhere nothing changes.
+    """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
-    def _raise(signum, frame):
+    def _terminate(signum, frame):
         _pending[:] = [signum]
         raise Terminated(signum)
 
-    previous = signal.signal(signal.SIGTERM, _raise)
+    def _interrupt(signum, frame):
+        _pending[:] = [signum]
+        raise KeyboardInterrupt
+
+    previous = {signal.SIGTERM: signal.signal(signal.SIGTERM, _terminate)}
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        previous[signal.SIGINT] = signal.signal(signal.SIGINT, _interrupt)
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
         _pending.clear()
 
 
@@ -106,7 +119,7 @@ def run_command(prog: str, func: Callable[[], int]) -> int:
     """Run ``func`` and map how it ends to an exit status: its own, 2 for a tnmjx error, 130/143 when stopped."""
     configure_logging()
     try:
-        with sigterm_as_interrupt():
+        with stops_as_interrupts():
             return func()
     except TnmjxError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
