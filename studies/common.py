@@ -295,13 +295,16 @@ class Report:
         self.lines: list[str] = [f"# {title}", ""]
 
     def status(self, complete: bool, progress: str, started: float | None = None, *,
-               wall_s: float | None = None) -> None:
+               wall_s: float | None = None, stopped: str | None = None) -> None:
         """The status line; ``started``: ``time.monotonic()`` at the start of this run of the study;
-        ``wall_s``: without ``started``, the wall time of the run that wrote the results (if known)."""
+        ``wall_s``: without ``started``, the wall time of the run that wrote the results (if known);
+        ``stopped``: why an incomplete run ended, if not its wall-clock budget (a report written again
+        from the store after a stopped run)."""
         if complete:
             self.para(f"**Status: complete** ({progress}).")
         else:
-            self.para(f"**Status: incomplete** -- {progress}. The wall-clock budget ran out; run "
+            why = stopped or "The wall-clock budget ran out"
+            self.para(f"**Status: incomplete** -- {progress}. {why}; run "
                       f"`tnmjx study {self.study} --scale {self.ws.scale.name}` again to resume "
                       "(nothing finished is simulated twice).")
         if started is not None:
