@@ -123,9 +123,10 @@ def test_a_stop_during_a_jax_compilation_exits_143_not_a_crash():
 
 @pytest.mark.parametrize("signum", ["SIGTERM", "SIGINT"])
 def test_a_lost_stop_is_raised_again_at_the_next_check(monkeypatch, signum):
-    """A stop whose raise Python ignores still stops the command at check_stop.
+    """A stop whose raise Python ignores still stops the command at check_stop, without a traceback.
 
     It came inside a garbage collector callback, as in JAX's ``_xla_gc_callback``, where it was seen lost.
+    Other ignored exceptions are still reported.
     """
     import gc
     import os
@@ -135,8 +136,12 @@ def test_a_lost_stop_is_raised_again_at_the_next_check(monkeypatch, signum):
 
     signum = getattr(signal, signum)
     raised = Terminated if signum == signal.SIGTERM else KeyboardInterrupt
-    lost = []
-    monkeypatch.setattr(sys, "unraisablehook", lambda u: lost.append(u.exc_type))
+    reported = []
+
+    def hook(unraisable):
+        reported.append(unraisable.exc_type)
+
+    monkeypatch.setattr(sys, "unraisablehook", hook)
 
     def signalled_in_callback(phase, info):
         if phase == "start":
@@ -144,19 +149,26 @@ def test_a_lost_stop_is_raised_again_at_the_next_check(monkeypatch, signum):
             for _ in range(1000):  # the handler runs here, and its exception is ignored
                 pass
 
+    class FailsInDel:
+        def __del__(self):
+            raise ValueError("not a stop")
+
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)  # as in a foreground command
     try:
         with stops_as_interrupts():
+            FailsInDel()
             gc.callbacks.append(signalled_in_callback)
             try:
                 gc.collect()
             finally:
                 gc.callbacks.remove(signalled_in_callback)
-            assert lost == [raised], "the first raise was lost"
+            # reaching this line means the raise was lost; only the unrelated exception was reported
+            assert reported == [ValueError]
             with pytest.raises(raised) as exc:
                 check_stop()
             assert exc.type is raised
         check_stop()  # nothing is pending once the block has ended
+        assert sys.unraisablehook is hook and reported == [ValueError]  # the hook is restored
     except KeyboardInterrupt:
         pytest.fail("the stop was raised where it should have been lost")
     finally:

@@ -27,7 +27,8 @@ Two ways a stop could still go wrong are closed here:
   lands in it used to be dropped: the command ran to its end and exited
   with 0.  So the handlers of SIGTERM and SIGINT also keep the signal, and
   the mission loop (once a control period) and the evaluator (once a batch
-  is stored) call :func:`check_stop`, which raises a lost stop again.
+  is stored) call :func:`check_stop`, which raises a lost stop again.  The
+  lost raise's "Exception ignored" traceback is not printed.
 - The exit can crash.  JAX lets a stop interrupt a wait on an XLA
   compilation (the MPC step compiles at the first control period of each
   batch size), but the compilation goes on in XLA's thread pool, and when
@@ -93,14 +94,23 @@ def stops_as_interrupts() -> Iterator[None]:
         _pending[:] = [signum]
         raise KeyboardInterrupt
 
+    previous_hook = sys.unraisablehook
+
+    def _quiet_lost_stop(unraisable):
+        # a lost stop is kept for check_stop: its "Exception ignored in" traceback would only be noise
+        if not (_pending and isinstance(unraisable.exc_value, KeyboardInterrupt)):
+            previous_hook(unraisable)
+
     previous = {signal.SIGTERM: signal.signal(signal.SIGTERM, _terminate)}
     if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
         previous[signal.SIGINT] = signal.signal(signal.SIGINT, _interrupt)
+    sys.unraisablehook = _quiet_lost_stop
     try:
         yield
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
+        sys.unraisablehook = previous_hook
         _pending.clear()
 
 
