@@ -80,7 +80,7 @@ def report(ws: Workspace, started: float | None = None) -> Path:
     res = read_json(ws.study_dir(NAME) / "results.json")
     o = res["outcome"]
     rep = Report("Baseline capture", ws, NAME)
-    rep.status(res["complete"], res["progress"], started, wall_s=res.get("wall_s"), stopped=res.get("stopped"))
+    rep.status(res, started)
     rep.para(scale_note(ws.scale) + " The baseline design of SPEC section 6 (thruster 1, material 1, "
              "N_k = 11, K_cls = 1, L_net = 22 m, L_ct = 2.414 m, m_MU = 2 kg) in the reference scenario.")
     rep.heading("Outcome")

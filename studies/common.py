@@ -294,17 +294,20 @@ class Report:
         self.ws, self.study = ws, study
         self.lines: list[str] = [f"# {title}", ""]
 
-    def status(self, complete: bool, progress: str, started: float | None = None, *,
-               wall_s: float | None = None, stopped: str | None = None) -> None:
-        """The status line; ``started``: ``time.monotonic()`` at the start of this run of the study;
-        ``wall_s``: without ``started``, the wall time of the run that wrote the results (if known);
-        ``stopped``: why an incomplete run ended, if not its wall-clock budget (a report written again
-        from the store after a stopped run)."""
-        if complete:
-            self.para(f"**Status: complete** ({progress}).")
+    def status(self, res: dict, started: float | None = None) -> None:
+        """The status line of a study's results ``res``; ``started``: ``time.monotonic()`` at the start of
+        this run of the study.
+
+        From ``res``: ``complete`` and ``progress``; ``wall_s``: without ``started``, the wall time of the
+        run that wrote the results (if known); ``stopped``: why an incomplete run ended, if not its
+        wall-clock budget (a report written again from the store after a stopped run).
+        """
+        wall_s = res.get("wall_s")
+        if res["complete"]:
+            self.para(f"**Status: complete** ({res['progress']}).")
         else:
-            why = stopped or "The wall-clock budget ran out"
-            self.para(f"**Status: incomplete** -- {progress}. {why}; run "
+            why = res.get("stopped") or "The wall-clock budget ran out"
+            self.para(f"**Status: incomplete** -- {res['progress']}. {why}; run "
                       f"`tnmjx study {self.study} --scale {self.ws.scale.name}` again to resume "
                       "(nothing finished is simulated twice).")
         if started is not None:

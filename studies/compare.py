@@ -252,7 +252,7 @@ def report(ws: Workspace, started: float | None = None) -> Path:
     res = read_json(ws.study_dir(NAME) / "results.json")
     sc = ws.scale
     rep = Report("Optimizer comparison: GNN-aided vs integer-coded MDPSO", ws, NAME)
-    rep.status(res["complete"], res["progress"], started, wall_s=res.get("wall_s"), stopped=res.get("stopped"))
+    rep.status(res, started)
     rep.para(scale_note(sc) + f" Population {sc.pop}, at most {sc.max_iter} iterations (the initial population "
              f"is iteration 1), SPEC's stopping rules, MDPSO's constrained defaults; both runs from the same seeded "
              f"initial population. beta = {fmt(res['beta'])} ({res['beta_source']}).")

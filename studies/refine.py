@@ -112,7 +112,7 @@ def report(ws: Workspace, started: float | None = None) -> Path:
     res = read_json(ws.study_dir(NAME) / "results.json")
     sc = ws.scale
     rep = Report("SQP refinement of both optima", ws, NAME)
-    rep.status(res["complete"], res["progress"], started, wall_s=res.get("wall_s"), stopped=res.get("stopped"))
+    rep.status(res, started)
     rep.para(scale_note(sc) + f" SLSQP (scipy) inside the variable bounds, at most {sc.sqp_maxiter} iterations, "
              f"forward differences with step {sc.sqp_step:g} in normalised coordinates; combination frozen.")
     rows = []

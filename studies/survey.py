@@ -230,7 +230,7 @@ def report(ws: Workspace, started: float | None = None) -> Path:
     res = read_json(ws.study_dir(NAME) / "results.json")
     sc = ws.scale
     rep = Report("Design-space survey", ws, NAME)
-    rep.status(res["complete"], res["progress"], started, wall_s=res.get("wall_s"), stopped=res.get("stopped"))
+    rep.status(res, started)
     rep.para(scale_note(sc) + f" {sc.survey_subgraphs} subgraphs x {sc.survey_nodes} distinct combinations, "
              "each subgraph with one random continuous vector (SPEC section 8's data set, seeded plan).")
     if not res.get("rows"):

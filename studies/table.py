@@ -118,7 +118,7 @@ def report(ws: Workspace, started: float | None = None) -> Path:
     cols = res["columns"]
     names = ["baseline", *RUNS]
     rep = Report("Design table: baseline and optima", ws, NAME)
-    rep.status(res["complete"], res["progress"], started, wall_s=res.get("wall_s"), stopped=res.get("stopped"))
+    rep.status(res, started)
     rep.para(scale_note(ws.scale))
     if not res["compare_complete"]:
         rep.para("The optimizer comparison has not finished: the optima below are the best designs found so far.")

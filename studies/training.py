@@ -135,7 +135,7 @@ def plot(ws: Workspace) -> list[Path]:
 def report(ws: Workspace, started: float | None = None) -> Path:
     res = read_json(ws.study_dir(NAME) / "results.json")
     rep = Report("Recommender training (GNN-NavCo)", ws, NAME)
-    rep.status(res["complete"], res["progress"], started, wall_s=res.get("wall_s"), stopped=res.get("stopped"))
+    rep.status(res, started)
     sc = ws.scale
     ds = res.get("dataset", {})
     rep.para(scale_note(sc) + f" Data set: the survey's {ds.get('subgraphs')} subgraphs x {ds.get('nodes')} "

@@ -443,7 +443,7 @@ def _simulate(todo, designs, texts, keys, scen_text, scenario, config, st, setti
         done += len(rows)
         bar.update(len(rows))
         bar.set_postfix({"missions/s": f"{done / max(time.perf_counter() - t0, 1e-9):.2f}", "cached": n_cached})
-        check_stop()  # a SIGTERM whose raise was lost while waiting for this batch (tnmjx.command)
+        check_stop()  # a stop (SIGTERM, Ctrl-C) whose raise was lost while waiting for this batch (tnmjx.command)
         if stop is not None and done < len(todo) and stop():
             raise BudgetExhausted(f"budget spent after {done} of {len(todo)} missions of this call; "
                                   "the finished ones are stored")

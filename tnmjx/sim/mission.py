@@ -417,7 +417,7 @@ def run_mission(
                  leave=False)
     try:
         for k in ticks:
-            check_stop()  # a SIGTERM whose raise was lost (tnmjx.command)
+            check_stop()  # a stop (SIGTERM, Ctrl-C) whose raise was lost (tnmjx.command)
             t0 = k * tl.dt_control
             if record_every is not None and k % record_every == 0:
                 frames_t.append(t0)
