@@ -6,7 +6,8 @@ Each module (``baseline``, ``survey``, ``training``, ``compare``, ``refine``,
 pipelines run several in order: ``default`` (the main job: the baseline
 capture and a quick optimizer comparison with renders) and ``all`` (every
 study).  ``tnmjx study NAME --scale smoke|quick|paper [--budget-minutes M]``
-is the command line.
+is the command line; ``--report-only`` writes the reports again without
+simulating (:func:`rewrite`).
 """
 
 from __future__ import annotations
@@ -43,3 +44,34 @@ def run(name: str, ws, budget) -> list[dict]:
     finally:
         write_index(ws.results)
     return results
+
+
+def rewrite(name: str, ws) -> list[dict]:
+    """Write the reports and figures of a study or a pipeline again, simulating nothing.
+
+    Each study that has results is written again from them; a study with ``refresh(ws, res)`` first
+    brings its results up to date (the survey reads an unfinished data set from the evaluation
+    store: a run stopped by a signal has not written its results).  A study without results is
+    returned as ``{"name": ..., "complete": False, "not_run": True}`` and nothing is written for it.
+    Nothing is simulated, so the evaluator opened to read the store runs in this process.
+    """
+    import dataclasses
+
+    from studies.common import finish, read_json, write_index
+
+    ws = dataclasses.replace(ws, workers=1, scheduler=None)
+    out = []
+    try:
+        for n in PIPELINES.get(name, (name,)):
+            mod = module(n)
+            path = ws.study_dir(n) / "results.json"
+            if not path.is_file():
+                out.append({"name": n, "complete": False, "not_run": True, "progress": "not run yet"})
+                continue
+            res = read_json(path)
+            if hasattr(mod, "refresh"):
+                res = mod.refresh(ws, res)
+            out.append(finish(ws, mod, res, None))
+    finally:
+        write_index(ws.results)
+    return out

@@ -8,15 +8,19 @@ from __future__ import annotations
 import argparse
 
 
-def summary(title: str, results: list[dict], ws, *, reports: bool = True) -> str:
-    """The per-study lines printed after a pipeline: name, complete or not, progress (and report path)."""
+def summary(title: str, results: list[dict], ws, *, reports: bool = True, stopped: bool = True) -> str:
+    """The per-study lines printed after a pipeline: name, complete or not, progress (and report path);
+    ``stopped``: say how to resume when the last study is unfinished (a run, not ``--report-only``)."""
     lines = [f"\n{title}:"]
     for res in results:
+        if res.get("not_run"):
+            lines.append(f"  {res['name']:<9} not run")
+            continue
         state = "complete" if res.get("complete") else "incomplete"
         lines.append(f"  {res['name']:<9} {state:<10} {res.get('progress', '')}")
         if reports:
             lines.append(f"  {'':<9} report: {ws.study_dir(res['name']) / 'report.md'}")
-    if results and not results[-1].get("complete"):
+    if stopped and results and not results[-1].get("complete"):
         lines.append("  stopped by the budget; run the same command again to resume")
     return "\n".join(lines)
 
@@ -27,6 +31,10 @@ def _cmd_study(args) -> int:
 
     ws = workspace_from(args)
     budget = Budget(args.budget_minutes)
+    if args.report_only:
+        results = studies.rewrite(args.name, ws)
+        print(summary(f"{args.name} at scale {ws.scale.name}: reports written again", results, ws, stopped=False))
+        return 0
     results = studies.run(args.name, ws, budget)
     print(summary(f"{args.name} at scale {ws.scale.name} ({budget.elapsed / 60:.1f} min)", results, ws))
     return 0

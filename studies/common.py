@@ -32,6 +32,10 @@ import numpy as np
 
 from tnmjx.errors import DesignError
 
+#: why an unfinished study's report says it stopped, where the run did not write the report itself
+STOPPED_UNREPORTED = ("The run did not write this report (it was stopped by a signal or it crashed, or it is "
+                      "still going); `--report-only` wrote it from what the run had stored")
+
 STUDIES_DIR = Path(__file__).resolve().parent
 REPO_DIR = STUDIES_DIR.parent
 RESULTS_DIR = STUDIES_DIR / "results"
@@ -393,6 +397,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--results", type=Path, default=RESULTS_DIR, help="root of the reports")
     parser.add_argument("--renders", type=Path, default=RENDERS_DIR, help="root of images and videos")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.add_argument("--report-only", action="store_true",
+                        help="simulate nothing: write the reports and figures again from the results, the data set "
+                             "and the evaluation store (after a run stopped by a signal; safe beside a running study)")
 
 
 def check_workers(workers) -> int:
@@ -417,7 +424,12 @@ def main_for(name: str, run: Callable[[Workspace, Budget], dict], argv: list[str
     args = parser.parse_args(argv)
 
     def _run() -> int:
-        result = run(workspace_from(args), Budget(args.budget_minutes))
+        if args.report_only:
+            from studies import rewrite
+
+            result = rewrite(name, workspace_from(args))[0]
+        else:
+            result = run(workspace_from(args), Budget(args.budget_minutes))
         print(f"{name}: {'complete' if result.get('complete') else 'incomplete'} -- {result.get('progress', '')}")
         return 0
 

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from studies.common import (
+    STOPPED_UNREPORTED,
     Budget,
     Report,
     Workspace,
@@ -198,9 +199,17 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
                     runs[name]["n_evals_with_dataset"] = runs[name]["n_evals"] + n_dataset
                 if runs[name]["done"]:
                     pending.remove(name)
-                write_json(path, {"name": NAME, "scale": sc.name, "complete": False, "progress": "", "runs": runs})
+                # what a stop by a signal (or a crash) before the next turn leaves for --report-only
+                write_json(path, {**_result(ws, runs, beta, beta_source, n_dataset), "stopped": STOPPED_UNREPORTED,
+                                  "wall_s": time.monotonic() - started})
     finally:
         ev.close()
+    return finish(ws, sys.modules[__name__], _result(ws, runs, beta, beta_source, n_dataset), started)
+
+
+def _result(ws: Workspace, runs: dict, beta: float, beta_source: str, n_dataset: int) -> dict:
+    """The comparison's results from its runs' records so far."""
+    sc = ws.scale
     done = [n for n in RUNS if runs.get(n, {}).get("done")]
     parts = []
     for n in RUNS:
@@ -210,10 +219,9 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
             parts.append(f"{LABELS[n]}: stopped inside an iteration, resumes from its checkpoint")
         else:
             parts.append(f"{LABELS[n]}: not started")
-    res = {"name": NAME, "scale": sc.name, "complete": len(done) == len(RUNS), "progress": "; ".join(parts),
-           "runs": runs, "beta": beta, "beta_source": beta_source, "n_dataset": n_dataset,
-           "pop": sc.pop, "max_iter": sc.max_iter}
-    return finish(ws, sys.modules[__name__], res, started)
+    return {"name": NAME, "scale": sc.name, "complete": len(done) == len(RUNS), "progress": "; ".join(parts),
+            "runs": runs, "beta": beta, "beta_source": beta_source, "n_dataset": n_dataset,
+            "pop": sc.pop, "max_iter": sc.max_iter}
 
 
 def plot(ws: Workspace) -> list[Path]:

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from studies.common import (
+    STOPPED_UNREPORTED,
     Budget,
     Report,
     Workspace,
@@ -72,14 +73,20 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
                             "success": bool(o.success[0])},
                 "done": True,
             }
-            write_json(path, {"name": NAME, "scale": sc.name, "complete": False, "progress": "", "runs": runs})
+            # what a stop by a signal (or a crash) before the next refinement leaves for --report-only
+            write_json(path, {**_result(ws, runs, beta, beta_source), "stopped": STOPPED_UNREPORTED,
+                              "wall_s": time.monotonic() - started})
     finally:
         ev.close()
-    n_done = len(runs)
-    res = {"name": NAME, "scale": sc.name, "complete": n_done == len(RUNS),
-           "progress": f"{n_done} of {len(RUNS)} optima refined", "runs": runs, "beta": beta,
-           "beta_source": beta_source}
-    return finish(ws, sys.modules[__name__], res, started)
+    return finish(ws, sys.modules[__name__], _result(ws, runs, beta, beta_source), started)
+
+
+def _result(ws: Workspace, runs: dict, beta: float, beta_source: str) -> dict:
+    from studies.compare import RUNS
+
+    return {"name": NAME, "scale": ws.scale.name, "complete": len(runs) == len(RUNS),
+            "progress": f"{len(runs)} of {len(RUNS)} optima refined", "runs": runs, "beta": beta,
+            "beta_source": beta_source}
 
 
 def plot(ws: Workspace) -> list[Path]:

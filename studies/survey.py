@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from studies.common import (
+    STOPPED_UNREPORTED,
     Budget,
     Report,
     Workspace,
@@ -109,11 +110,46 @@ def _stored_so_far(ws: Workspace, ev) -> dict:
             "throughput": store_throughput(ev.store.batches())}
 
 
+def _chunk(sc) -> int:
+    """Subgraphs the data set saves at a time."""
+    return max(1, min(10, sc.survey_subgraphs))
+
+
+def _unfinished(ws: Workspace, ev) -> dict:
+    """The results of an unfinished survey, from the data set file and the evaluation store (no simulation)."""
+    from tnmjx.recommend import load_dataset
+
+    sc = ws.scale
+    raw_path = dataset_paths(ws)[0]
+    n_sub = int(load_dataset(raw_path).done.sum()) if raw_path.with_suffix(".npz").is_file() else 0
+    n_total = sc.survey_subgraphs * sc.survey_nodes
+    return {"name": NAME, "scale": sc.name, "complete": False,
+            "progress": f"{n_sub} of {sc.survey_subgraphs} subgraphs saved to the data set (it saves them in chunks "
+                        f"of {_chunk(sc)}), {len(ev.store)} missions in the store (of {n_total} in the data set)",
+            **_stored_so_far(ws, ev)}
+
+
+def refresh(ws: Workspace, res: dict) -> dict:
+    """``res`` brought up to date with the store, for ``--report-only``: an unfinished survey's results
+    are read again from the data set file and the store if they hold more missions than ``res`` (a run
+    stopped by a signal or a crash, or one still going, has not written its results)."""
+    if res.get("complete"):
+        return res
+    ev = ws.evaluator()
+    try:
+        new = _unfinished(ws, ev)
+    finally:
+        ev.close()
+    if len(new.get("rows", ())) <= len(res.get("rows", ())):
+        return res
+    return {**new, "stopped": STOPPED_UNREPORTED}
+
+
 def run(ws: Workspace, budget: Budget | None = None) -> dict:
     from tnmjx.design import catalogue, reference_scenario
     from tnmjx.evaluate import BETA_DEFAULT, objective
     from tnmjx.evaluate.keys import scenario_json
-    from tnmjx.recommend import build_dataset, design_objective, load_dataset, save_dataset
+    from tnmjx.recommend import build_dataset, design_objective, save_dataset
 
     budget = Budget() if budget is None else budget
     started = time.monotonic()
@@ -122,26 +158,17 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     n_total = sc.survey_subgraphs * sc.survey_nodes
     meta = {"scenario": scenario_json(reference_scenario()), "fidelity": sc.fidelity,
             "t_end": sc.t_end, "beta": BETA_DEFAULT, "scale": sc.name}
-    chunk = max(1, min(10, sc.survey_subgraphs))
     ev = ws.evaluator(budget)
     try:
         ds = build_dataset(design_objective(ev), sc.survey_subgraphs, sc.survey_nodes,
                            n_combinations=catalogue.N_COMBINATIONS, n_continuous=17,
                            features=catalogue.feature_matrix(), seed=sc.seed, path=raw_path, metadata=meta,
-                           chunk=chunk, progress=ws.progress)
+                           chunk=_chunk(sc), progress=ws.progress)
     except BudgetExhausted:
-        n_sub = 0
-        if raw_path.with_suffix(".npz").is_file():
-            n_sub = int(load_dataset(raw_path).done.sum())
-        n_stored = len(ev.store)
         try:
-            so_far = _stored_so_far(ws, ev)
+            res = _unfinished(ws, ev)
         finally:
             ev.close()
-        res = {"name": NAME, "scale": sc.name, "complete": False,
-               "progress": f"{n_sub} of {sc.survey_subgraphs} subgraphs saved to the data set (it saves them in chunks "
-                           f"of {chunk}), {n_stored} missions in the store "
-                           f"(of {n_total} in the data set)", **so_far}
         return finish(ws, sys.modules[__name__], res, started)
     designs = designs_of(ds)
     out = ev(designs)  # every one is in the store now: no simulation

@@ -260,3 +260,66 @@ def test_store_throughput_counts_the_spells_of_running():
     assert tp["per_min"] == pytest.approx(60 * 9 / 150)
     assert store_throughput([{"committed_at": 5.0, "size": 2}])["per_min"] is None
     assert store_throughput([])["missions"] == 0
+
+
+class InterruptAfter(Budget):
+    """A budget whose ``n+1``-th question raises KeyboardInterrupt: a Ctrl-C between two units of work."""
+
+    def __init__(self, n: int):
+        super().__init__()
+        self.n = n
+
+    def __call__(self) -> bool:
+        self.n -= 1
+        if self.n < 0:
+            raise KeyboardInterrupt
+        return False
+
+
+def test_report_only_writes_a_stopped_run_from_what_it_stored(pipeline, tmp_path):
+    """A run stopped by a signal writes no report; ``--report-only`` writes it from the store, simulating nothing."""
+    import shutil
+
+    src, _ = pipeline
+    ws = _ws(tmp_path)
+    # survey: a budget-stopped run writes its report; a second run stopped by Ctrl-C stores more and writes none
+    first = studies.module("survey").run(ws, Budget(minutes=1e-6))
+    assert not first["complete"]
+    with pytest.raises(KeyboardInterrupt):
+        studies.module("survey").run(ws, InterruptAfter(2))
+    with Store(ws.store_path) as st:
+        n_stored, n_batches = len(st), len(st.batches())
+    assert n_stored > len(first["rows"])  # the interrupted run stored missions its report does not show
+    assert len(read_json(ws.study_dir("survey") / "results.json")["rows"]) == len(first["rows"])
+    rc = tnmjx_main(["study", "all", "--scale", "smoke", "--report-only", "--results", str(ws.results),
+                     "--renders", str(ws.renders), "--quiet", "--workers", "2"])
+    assert rc == 0
+    res = read_json(ws.study_dir("survey") / "results.json")
+    assert not res["complete"] and len(res["rows"]) == n_stored
+    assert f"{n_stored} missions in the store" in res["progress"]
+    report = (ws.study_dir("survey") / "report.md").read_text()
+    assert "did not write this report" in report and f"The {n_stored} missions" in report
+    with Store(ws.store_path) as st:  # nothing was simulated
+        assert (len(st), len(st.batches())) == (n_stored, n_batches)
+    for name in ("training", "compare", "refine", "table"):  # not run: nothing written
+        assert not (ws.study_dir(name) / "results.json").exists()
+    # a second --report-only changes nothing: the results are up to date with the store
+    assert studies.rewrite("survey", ws)[0]["rows"] == res["rows"]
+
+    # compare: stopped by Ctrl-C after some turns; the results of the finished iterations are reported
+    ws = _ws(tmp_path / "cmp")
+    shutil.copytree(_ws(src).state_dir, ws.state_dir, dirs_exist_ok=True)
+    for p in ws.state_dir.glob("mdpso_*.npz"):
+        p.unlink()
+    for name in ("survey", "training"):
+        shutil.copytree(_ws(src).study_dir(name), ws.study_dir(name), dirs_exist_ok=True)
+    with pytest.raises(KeyboardInterrupt):
+        studies.module("compare").run(ws, InterruptAfter(6))
+    assert not (ws.study_dir("compare") / "report.md").exists()
+    (res,) = studies.rewrite("compare", ws)
+    assert not res["complete"] and res["runs"]
+    report = (ws.study_dir("compare") / "report.md").read_text()
+    assert "Status: incomplete" in report and "did not write this report" in report
+    for name, r in res["runs"].items():
+        assert f"{r['n_iter']} iterations" in res["progress"], name
+    assert (ws.study_dir("compare") / "convergence.png").is_file()
