@@ -391,8 +391,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="smoke (seconds, tests), quick (minutes), paper (the study's sizes, hours)")
     parser.add_argument("--budget-minutes", type=float, default=None,
                         help="stop cleanly after this much wall time; rerun to resume (default: %(default)s, no limit)")
-    parser.add_argument("--workers", type=int, default=1,
-                        help="evaluator workers (1: this process on every core; more: a local Dask cluster)")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="evaluator workers (1: this process on every core; more: a local Dask cluster; "
+                             "default: 2 where there are 2 cores or more, else 1)")
     parser.add_argument("--scheduler", default=None, help="a Dask scheduler address to run the missions on")
     parser.add_argument("--results", type=Path, default=RESULTS_DIR, help="root of the reports")
     parser.add_argument("--renders", type=Path, default=RENDERS_DIR, help="root of images and videos")
@@ -410,8 +411,10 @@ def check_workers(workers) -> int:
 
 
 def workspace_from(args) -> Workspace:
-    check_workers(args.workers)
-    return Workspace(get_scale(args.scale), Path(args.results), Path(args.renders), args.workers,
+    from tnmjx.cli import main_workers
+
+    workers = main_workers() if args.workers is None else check_workers(args.workers)
+    return Workspace(get_scale(args.scale), Path(args.results), Path(args.renders), workers,
                      args.scheduler, not args.quiet)
 
 

@@ -36,7 +36,7 @@ def pipeline(tmp_path_factory):
     """Every study at smoke scale, run once by ``tnmjx study all``."""
     tmp = tmp_path_factory.mktemp("studies")
     rc = tnmjx_main(["study", "all", "--scale", "smoke", "--results", str(tmp / "results"),
-                     "--renders", str(tmp / "renders"), "--quiet"])
+                     "--renders", str(tmp / "renders"), "--quiet", "--workers", "1"])
     return tmp, rc
 
 
@@ -208,6 +208,18 @@ def test_prerequisites_and_bad_input_are_named(tmp_path):
     rc = tnmjx_main(["study", "training", "--scale", "smoke", "--results", str(tmp_path / "r"),
                      "--renders", str(tmp_path / "x"), "--quiet"])
     assert rc == 2
+    rc = tnmjx_main(["study", "survey", "--scale", "smoke", "--results", str(tmp_path / "w"), "--workers", "0"])
+    assert rc == 2 and not (tmp_path / "w").exists()
+
+
+def test_study_workers_default_to_the_main_jobs(tmp_path):
+    from studies.common import workspace_from
+    from tnmjx.cli import build_parser, main_workers
+
+    args = build_parser().parse_args(["study", "survey", "--results", str(tmp_path)])
+    assert workspace_from(args).workers == main_workers()
+    args = build_parser().parse_args(["study", "survey", "--results", str(tmp_path), "--workers", "3"])
+    assert workspace_from(args).workers == 3
 
 
 def test_reports_without_their_state_are_run_again(pipeline, tmp_path):
