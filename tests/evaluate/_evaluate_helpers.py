@@ -52,3 +52,19 @@ class CountingSimulator:
     @property
     def designs(self):
         return [d for call in self.calls for d in call]
+
+
+class LoggingSimulator:
+    """A fake simulate_fn for worker processes: appends one line per batch it starts to ``log`` (a file),
+    then takes ``seconds`` before it answers."""
+
+    def __init__(self, log, seconds: float = 1.0):
+        self.log, self.seconds = str(log), seconds
+
+    def __call__(self, shape_model, designs, scenario, sim_config):
+        import time
+
+        with open(self.log, "a") as f:
+            f.write(f"{len(designs)}\n")
+        time.sleep(self.seconds)
+        return fake_outcomes(designs)

@@ -1,7 +1,7 @@
 """Local, 2-worker Dask and resumed evaluations store identical outcomes (real simulator, short mission)."""
 
 import pytest
-from _evaluate_helpers import SHORT, aiming_variants
+from _evaluate_helpers import SHORT, LoggingSimulator, aiming_variants
 
 from tnmjx.evaluate import OUTCOME_NAMES, EvaluateConfig, Store, evaluate
 from tnmjx.evaluate.store import INPUT_COLUMNS
@@ -122,7 +122,7 @@ def test_a_script_without_a_main_guard_is_told_why_workers_fail(tmp_path):
     script.write_text(
         "import sys\n"
         f"sys.path.insert(0, {str(helpers)!r})\n"
-        "from _evaluate_helpers import SHORT, aiming_variants\n"
+        "from _evaluate_helpers import SHORT, LoggingSimulator, aiming_variants\n"
         "from tnmjx.evaluate import EvaluateConfig, evaluate\n"
         "evaluate(aiming_variants(1), config=EvaluateConfig(sim=SHORT, workers=2))\n"
     )
@@ -130,3 +130,23 @@ def test_a_script_without_a_main_guard_is_told_why_workers_fail(tmp_path):
     assert proc.returncode != 0
     last = proc.stderr.strip().splitlines()[-1]
     assert last.startswith("tnmjx.errors.") and "workers" in last and "__name__ == \"__main__\"" in last, last
+
+
+def test_a_spent_budget_waits_for_the_batches_in_flight_and_starts_no_more(tmp_path):
+    """Stopped by the budget, a 2-worker evaluation stores every batch a worker started: no work is lost."""
+    from tnmjx.errors import BudgetExhausted
+
+    b = aiming_variants(1)[0]
+    # four net shapes, two designs each: four batches for two workers
+    designs = [b.replace(combination=c, dx_1=0.1 * i) for i, c in enumerate((1, 1, 2, 2, 3, 3, 4, 4))]
+    log = tmp_path / "started.txt"
+    cfg = EvaluateConfig(sim=SHORT, max_batch=2, workers=2)
+    with pytest.raises(BudgetExhausted):
+        evaluate(designs, config=cfg, store=tmp_path / "s.db", simulate_fn=LoggingSimulator(log), stop=lambda: True)
+    started = log.read_text().split()
+    with Store(tmp_path / "s.db") as st:
+        stored, batches = len(st), st.batches()
+    # both workers' first batches were in flight at the first commit: both are stored, and no third was started
+    assert len(batches) == len(started) == 2, (started, batches)
+    assert stored == sum(int(n) for n in started) == 4
+    assert len({bt["worker"] for bt in batches}) == 2

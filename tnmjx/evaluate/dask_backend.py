@@ -136,18 +136,44 @@ class DaskBackend:
             self.cluster.close()
             self.cluster = None
 
-    def run(self, jobs: list[BatchJob], commit) -> None:
-        """Run ``jobs`` on the cluster; call ``commit(result)`` here, in this process, as each completes."""
+    def run(self, jobs: list[BatchJob], commit, stop=None) -> bool:
+        """Run ``jobs`` on the cluster; call ``commit(result)`` here, in this process, as each completes.
+
+        No more batches are in flight than the cluster has worker threads (asked again after each
+        batch, so workers that join are used), so that when ``stop()`` (asked after each commit)
+        says stop, the batches in flight are the ones being simulated: they are waited for and
+        committed, and none is started after them.  A budget's stop therefore loses no work; an
+        exception (a signal's, or one of ``commit``) releases the batches in flight unfinished.
+        Returns True if every job was committed, False if ``stop`` ended the run early.
+        """
         from distributed import as_completed
 
         if self.client is None:
             raise TnmjxError("DaskBackend.run outside its with-block")
         tag = uuid.uuid4().hex[:8]
-        futures = [self.client.submit(_run_on_worker, job, key=f"tnmjx-batch-{tag}-{job.batch_id}", pure=False)
-                   for job in jobs]
+        queue = list(reversed(jobs))
+        futures = []
+        running = as_completed()
+
+        def top_up() -> None:
+            slots = max(1, sum(self.client.nthreads().values()))
+            while queue and running.count() < slots:
+                job = queue.pop()
+                fut = self.client.submit(_run_on_worker, job, key=f"tnmjx-batch-{tag}-{job.batch_id}", pure=False)
+                futures.append(fut)
+                running.add(fut)
+
+        stopping = False
         try:
-            for fut in as_completed(futures):
+            top_up()
+            for fut in running:
                 commit(fut.result())
+                fut.release()
+                if not stopping and queue and stop is not None and stop():
+                    stopping = True
+                if not stopping:
+                    top_up()
         finally:
             for fut in futures:
                 fut.release()
+        return not queue

@@ -444,24 +444,30 @@ def _simulate(todo, designs, texts, keys, scen_text, scenario, config, st, setti
         bar.update(len(rows))
         bar.set_postfix({"missions/s": f"{done / max(time.perf_counter() - t0, 1e-9):.2f}", "cached": n_cached})
         check_stop()  # a stop (SIGTERM, Ctrl-C) whose raise was lost while waiting for this batch (tnmjx.command)
-        if stop is not None and done < len(todo) and stop():
-            raise BudgetExhausted(f"budget spent after {done} of {len(todo)} missions of this call; "
-                                  "the finished ones are stored")
+
+    def spent() -> bool:
+        return stop is not None and stop()
 
     try:
         if config.distributed or backend is not None:
             from tnmjx.evaluate.dask_backend import DaskBackend
 
+            # the backend waits for the batches in flight when the budget is spent, and starts no more
             if backend is None:
                 with DaskBackend(config) as be:
-                    be.run(jobs, commit)
+                    be.run(jobs, commit, stop=spent)
             else:
-                backend.run(jobs, commit)
+                backend.run(jobs, commit, stop=spent)
         else:
-            for job in jobs:
+            for k, job in enumerate(jobs):
                 commit(run_batch(job, cache))
+                if k + 1 < len(jobs) and spent():
+                    break
     finally:
         bar.close()
+    if done < len(todo):
+        raise BudgetExhausted(f"budget spent after {done} of {len(todo)} missions of this call; "
+                              "the finished ones are stored")
 
 
 # ---------------------------------------------------------------------------
