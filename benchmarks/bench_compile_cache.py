@@ -14,7 +14,8 @@ each batch size in three settings:
 
 Reported: the median first-call time of each setting per batch size over
 ``--repeats`` rounds (the settings interleaved within a round), the saving
-warm against no_cache, and the cache's size on disk.
+warm against no_cache, the cache's size on disk, and whether the step's force
+is bit for bit the same in the three settings.
 
 Usage::
 
@@ -38,7 +39,7 @@ from _common import load_average, write_result
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: the child: B random rollouts of 4 MUs, one MPC tick; prints the first call's seconds
+#: the child: B random rollouts of 4 MUs, one MPC tick; prints the first call's seconds and the force's digest
 CHILD = """
 import sys, time
 import numpy as np
@@ -52,31 +53,38 @@ state = init(rng.uniform(2.5, 3.5, B), np.full(B, 5.0), path)
 x = np.concatenate([r0, np.zeros_like(r0)], axis=-1)
 t0 = time.perf_counter()
 force, state = step_jit(x, 0.0, state)
-np.asarray(force)
-print(time.perf_counter() - t0)
+dt = time.perf_counter() - t0
+import hashlib
+print(dt, hashlib.sha256(np.asarray(force).tobytes()).hexdigest())
 """
 
 
-def first_call(batch: int, cache: Path | None) -> float:
-    """Seconds of the step's first call in a fresh process, with ``cache`` as the persistent cache (or none)."""
+def first_call(batch: int, cache: Path | None) -> tuple[float, str]:
+    """Seconds of the step's first call in a fresh process, with ``cache`` as the persistent cache (or none),
+    and the SHA-256 of the force it returned."""
     env = {k: v for k, v in os.environ.items() if not k.startswith("JAX_COMPILATION_CACHE")}
     if cache is not None:
         env["JAX_COMPILATION_CACHE_DIR"] = str(cache)
     out = subprocess.run([sys.executable, "-c", CHILD, str(batch)], env=env, cwd=ROOT, capture_output=True,
                          text=True, check=True)
-    return float(out.stdout.strip().splitlines()[-1])
+    seconds, digest = out.stdout.strip().splitlines()[-1].split()
+    return float(seconds), digest
 
 
 def run(sizes: list[int], repeats: int = 3) -> dict:
     times: dict[int, dict[str, list[float]]] = {b: {"no_cache": [], "cold": [], "warm": []} for b in sizes}
     size_bytes = 0
+    same = True  # the force is bit for bit the same in every setting
     for _ in range(repeats):
         for b in sizes:
             folder = Path(tempfile.mkdtemp(prefix="tnmjx-jax-cache-"))
             try:
-                times[b]["no_cache"].append(first_call(b, None))
-                times[b]["cold"].append(first_call(b, folder))
-                times[b]["warm"].append(first_call(b, folder))
+                digests = set()
+                for setting in ("no_cache", "cold", "warm"):
+                    seconds, digest = first_call(b, None if setting == "no_cache" else folder)
+                    times[b][setting].append(seconds)
+                    digests.add(digest)
+                same &= len(digests) == 1
                 size_bytes = max(size_bytes, sum(p.stat().st_size for p in folder.rglob("*") if p.is_file()))
             finally:
                 shutil.rmtree(folder, ignore_errors=True)
@@ -88,10 +96,12 @@ def run(sizes: list[int], repeats: int = 3) -> dict:
                             "warm_over_no_cache": med["warm"] / med["no_cache"]}
         print(f"batch {b}: first call {med['no_cache']:.2f} s without a cache, {med['cold']:.2f} s filling it, "
               f"{med['warm']:.2f} s from it ({med['warm'] / med['no_cache']:.2f}x)")
-    print(f"cache entry on disk: {size_bytes / 1024:.0f} KiB")
+    print(f"cache entry on disk: {size_bytes / 1024:.0f} KiB; the force is bit for bit the same in every "
+          f"setting: {same}")
     import jax
 
-    return {"sizes": per_size, "repeats": repeats, "entry_bytes": size_bytes, "jax": jax.__version__,
+    return {"sizes": per_size, "repeats": repeats, "entry_bytes": size_bytes, "same_force_bits": same,
+            "jax": jax.__version__,
             "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "load_average": load_average()}}
 
 
