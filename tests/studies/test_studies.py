@@ -335,3 +335,34 @@ def test_report_only_writes_a_stopped_run_from_what_it_stored(pipeline, tmp_path
     for name, r in res["runs"].items():
         assert f"{r['n_iter']} iterations" in res["progress"], name
     assert (ws.study_dir("compare") / "convergence.png").is_file()
+
+
+def test_report_only_rewrites_every_finished_study_from_its_results(pipeline, tmp_path):
+    import shutil
+
+    src, _ = pipeline
+    ws = _ws(tmp_path)
+    shutil.copytree(_ws(src).results, ws.results)
+    shutil.copytree(_ws(src).renders, ws.renders)
+    before = {n: (ws.study_dir(n) / "report.md").read_text().replace(str(_ws(src).renders), str(ws.renders))
+              for n in studies.STUDIES}
+    for n in studies.STUDIES:
+        (ws.study_dir(n) / "report.md").unlink()
+        for p in ws.study_dir(n).glob("*.png"):
+            if not p.name.startswith("frame"):
+                p.unlink()
+    with Store(ws.store_path) as st:
+        n_stored = len(st)
+    results = studies.rewrite("all", ws)
+    assert [r["name"] for r in results] == list(studies.STUDIES) and all(r["complete"] for r in results)
+    for n in studies.STUDIES:
+        report = (ws.study_dir(n) / "report.md").read_text()
+        # the same report, but for the wall-time line: written outside the run, it names the run's wall time
+        strip = lambda text: [ln for ln in text.splitlines() if not ln.startswith("Wall time")]  # noqa: E731
+        assert strip(report) == strip(before[n]), n
+        assert "Wall time of the run that wrote these results" in report, n
+        for line in report.splitlines():
+            if line.startswith("!["):
+                assert (ws.study_dir(n) / line[line.index("](") + 2:-1]).is_file(), (n, line)
+    with Store(ws.store_path) as st:
+        assert len(st) == n_stored
