@@ -350,20 +350,31 @@ class Report:
 def store_throughput(batches: list[dict], gap_s: float = 600.0) -> dict:
     """Missions a minute the store's batches were committed at, over the spells of running.
 
-    ``batches``: :meth:`tnmjx.evaluate.Store.batches` rows.  Commits more than ``gap_s`` apart
-    separate two runs; each run counts from its first commit (whose batch started before it and is
-    left out) to its last.  Returns missions counted, running seconds and missions per minute
-    (``per_min`` None where no run has two commits).
+    ``batches``: :meth:`tnmjx.evaluate.Store.batches` rows.  A batch started ``wall_time`` before
+    its commit; one that started more than ``gap_s`` after the previous commit begins a new run
+    (a batch of long missions keeps its run going however long it takes).  Each run counts from its
+    first batch's start to its last commit (a batch without a wall time counts from its commit, and
+    its missions are left out).  Returns missions counted, running seconds and missions per minute
+    (``per_min`` None where no time was counted), and the same of the latest run (``last_*``: a
+    machine slower or faster than the earlier runs' shows there).
     """
-    times = sorted((b["committed_at"], b["size"]) for b in batches if b.get("committed_at") is not None)
-    missions, running = 0, 0.0
-    for k in range(1, len(times)):
-        dt = times[k][0] - times[k - 1][0]
-        if dt <= gap_s:
-            missions += times[k][1]
-            running += dt
-    return {"missions": missions, "running_s": running,
-            "per_min": 60.0 * missions / running if running > 0 else None}
+    rows = sorted((b["committed_at"], b["size"], b.get("wall_time") or 0.0)
+                  for b in batches if b.get("committed_at") is not None)
+    spells: list[list[float]] = []  # [start, last commit, missions]
+    for committed, size, wall in rows:
+        start = committed - wall
+        if spells and start - spells[-1][1] <= gap_s:
+            spells[-1][1] = committed
+            spells[-1][2] += size
+        else:
+            spells.append([start, committed, size if wall > 0 else 0])
+    rate = lambda m, t: 60.0 * m / t if t > 0 else None  # noqa: E731
+    missions = int(sum(sp[2] for sp in spells))
+    running = float(sum(sp[1] - sp[0] for sp in spells))
+    last = spells[-1] if spells else [0.0, 0.0, 0]
+    return {"missions": missions, "running_s": running, "per_min": rate(missions, running),
+            "last_missions": int(last[2]), "last_running_s": float(last[1] - last[0]),
+            "last_per_min": rate(last[2], last[1] - last[0])}
 
 
 def scale_note(scale: Scale) -> str:

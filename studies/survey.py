@@ -131,8 +131,9 @@ def _unfinished(ws: Workspace, ev) -> dict:
 
 def refresh(ws: Workspace, res: dict) -> dict:
     """``res`` brought up to date with the store, for ``--report-only``: an unfinished survey's results
-    are read again from the data set file and the store if they hold more missions than ``res`` (a run
-    stopped by a signal or a crash, or one still going, has not written its results)."""
+    are read again from the data set file and the store.  If they hold more missions than ``res``, the
+    run that wrote ``res`` was followed by one that did not write its results (stopped by a signal or
+    a crash, or still going), and the report says so; else it keeps what ``res`` says of its run."""
     if res.get("complete"):
         return res
     ev = ws.evaluator()
@@ -140,8 +141,8 @@ def refresh(ws: Workspace, res: dict) -> dict:
         new = _unfinished(ws, ev)
     finally:
         ev.close()
-    if len(new.get("rows", ())) <= len(res.get("rows", ())):
-        return res
+    if len(new.get("rows", ())) <= len(res.get("rows", ())):  # what the run that wrote res had: keep its story
+        return {**new, **{k: res[k] for k in ("stopped", "wall_s") if k in res}}
     return {**new, "stopped": STOPPED_UNREPORTED}
 
 
@@ -277,9 +278,14 @@ def report(ws: Workspace, started: float | None = None) -> Path:
         tp = res.get("throughput") or {}
         if tp.get("per_min"):
             left = n_plan - n
-            rep.para(f"The store committed {tp['per_min']:.2f} missions a minute over its "
-                     f"{tp['running_s'] / 3600:.1f} h of running so far (every worker together); at that rate "
-                     f"the {left} missions left need about {left / tp['per_min'] / 60:.1f} h.")
+            text = (f"The store committed {tp['per_min']:.2f} missions a minute over its "
+                    f"{tp['running_s'] / 3600:.1f} h of running so far (every worker together); at that rate "
+                    f"the {left} missions left need about {left / tp['per_min'] / 60:.1f} h.")
+            last = tp.get("last_per_min")
+            if last and tp["last_running_s"] < tp["running_s"]:
+                text += (f" Its latest run committed {last:.2f} a minute over {tp['last_running_s'] / 60:.0f} min "
+                         f"({tp['last_missions']} missions): at that rate, {left / last / 60:.1f} h.")
+            rep.para(text)
     rep.table(["quantity", "value"], [
         ["missions", n],
         ["success rate", f"{ok.mean():.1%} ({ok.sum()} of {n})"],

@@ -264,12 +264,18 @@ def test_reports_without_their_state_are_run_again(pipeline, tmp_path):
 def test_store_throughput_counts_the_spells_of_running():
     from studies.common import store_throughput
 
-    # run 1: commits at 0, 60, 120 s (4 + 2 missions after the first); a 2-hour pause; run 2: 0 and 30 s later
-    t = [0.0, 60.0, 120.0, 7320.0, 7350.0]
-    sizes = [8, 4, 2, 1, 3]
-    tp = store_throughput([{"committed_at": c, "size": n} for c, n in zip(t, sizes, strict=True)])
-    assert tp["missions"] == 4 + 2 + 3 and tp["running_s"] == 150.0
-    assert tp["per_min"] == pytest.approx(60 * 9 / 150)
+    # (committed_at, size, wall_time): run 1 starts at 0 s; a 2-hour pause; run 2 starts at 7350 s, and its
+    # last batch of long missions (started at its previous commit, 1705 s long) still belongs to it
+    rows = [(100.0, 8, 100.0), (160.0, 4, 120.0), (220.0, 2, 60.0),
+            (7400.0, 1, 50.0), (7430.0, 3, 40.0), (9135.0, 4, 1705.0)]
+    tp = store_throughput([{"committed_at": c, "size": n, "wall_time": w} for c, n, w in rows])
+    assert tp["missions"] == 14 + 8 and tp["running_s"] == 220.0 + 1785.0
+    assert tp["per_min"] == pytest.approx(60 * 22 / 2005)
+    assert (tp["last_missions"], tp["last_running_s"]) == (8, 1785.0)
+    assert tp["last_per_min"] == pytest.approx(60 * 8 / 1785)
+    # without wall times a run counts from its first commit, without that batch's missions
+    tp = store_throughput([{"committed_at": c, "size": n} for c, n, _ in rows[:3]])
+    assert (tp["missions"], tp["running_s"]) == (6, 120.0)
     assert store_throughput([{"committed_at": 5.0, "size": 2}])["per_min"] is None
     assert store_throughput([])["missions"] == 0
 
