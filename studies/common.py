@@ -402,9 +402,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="smoke (seconds, tests), quick (minutes), paper (the study's sizes, hours)")
     parser.add_argument("--budget-minutes", type=float, default=None,
                         help="stop cleanly after this much wall time; rerun to resume (default: %(default)s, no limit)")
-    parser.add_argument("--workers", type=int, default=None,
-                        help="evaluator workers (1: this process on every core; more: a local Dask cluster; "
-                             "default: 2 where there are 2 cores or more, else 1)")
+    parser.add_argument("--workers", type=_workers_arg, default="auto",
+                        help="evaluator workers: 1 (this process on every core), more (a local Dask cluster) or "
+                             "auto (2 where there are 2 cores or more, else 1) (default: %(default)s)")
     parser.add_argument("--scheduler", default=None, help="a Dask scheduler address to run the missions on")
     parser.add_argument("--results", type=Path, default=RESULTS_DIR, help="root of the reports")
     parser.add_argument("--renders", type=Path, default=RENDERS_DIR, help="root of images and videos")
@@ -412,6 +412,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--report-only", action="store_true",
                         help="simulate nothing: write the reports and figures again from the results, the data set "
                              "and the evaluation store (after a run stopped by a signal; safe beside a running study)")
+
+
+def _workers_arg(text: str):
+    """``--workers``: ``auto`` or an integer (checked by :func:`check_workers`)."""
+    if text == "auto":
+        return text
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is neither a positive integer nor 'auto'") from None
 
 
 def check_workers(workers) -> int:
@@ -424,7 +434,7 @@ def check_workers(workers) -> int:
 def workspace_from(args) -> Workspace:
     from tnmjx.cli import main_workers
 
-    workers = main_workers() if args.workers is None else check_workers(args.workers)
+    workers = main_workers() if args.workers in (None, "auto") else check_workers(args.workers)
     return Workspace(get_scale(args.scale), Path(args.results), Path(args.renders), workers,
                      args.scheduler, not args.quiet)
 

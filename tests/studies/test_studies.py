@@ -212,7 +212,7 @@ def test_prerequisites_and_bad_input_are_named(tmp_path):
     assert rc == 2 and not (tmp_path / "w").exists()
 
 
-def test_study_workers_default_to_the_main_jobs(tmp_path):
+def test_study_workers_default_to_the_main_jobs(tmp_path, capsys):
     from studies.common import workspace_from
     from tnmjx.cli import build_parser, main_workers
 
@@ -220,6 +220,10 @@ def test_study_workers_default_to_the_main_jobs(tmp_path):
     assert workspace_from(args).workers == main_workers()
     args = build_parser().parse_args(["study", "survey", "--results", str(tmp_path), "--workers", "3"])
     assert workspace_from(args).workers == 3
+    with pytest.raises(SystemExit) as exc:
+        tnmjx_main(["study", "survey", "--results", str(tmp_path / "w"), "--workers", "two"])
+    assert exc.value.code == 2 and "--workers: 'two' is neither" in capsys.readouterr().err
+    assert not (tmp_path / "w").exists()
 
 
 def test_reports_without_their_state_are_run_again(pipeline, tmp_path):
