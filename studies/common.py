@@ -402,7 +402,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="smoke (seconds, tests), quick (minutes), paper (the study's sizes, hours)")
     parser.add_argument("--budget-minutes", type=float, default=None,
                         help="stop cleanly after this much wall time; rerun to resume (default: %(default)s, no limit)")
-    parser.add_argument("--workers", type=_workers_arg, default="auto",
+    parser.add_argument("--workers", type=workers_arg, default="auto",
                         help="evaluator workers: 1 (this process on every core), more (a local Dask cluster) or "
                              "auto (2 where there are 2 cores or more, else 1) (default: %(default)s)")
     parser.add_argument("--scheduler", default=None, help="a Dask scheduler address to run the missions on")
@@ -414,8 +414,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "and the evaluation store (after a run stopped by a signal; safe beside a running study)")
 
 
-def _workers_arg(text: str):
-    """``--workers``: ``auto`` or an integer (checked by :func:`check_workers`)."""
+def workers_arg(text: str):
+    """The type of a ``--workers`` option: ``auto`` or an integer (resolved by :func:`resolve_workers`)."""
     if text == "auto":
         return text
     try:
@@ -431,11 +431,15 @@ def check_workers(workers) -> int:
     return workers
 
 
-def workspace_from(args) -> Workspace:
+def resolve_workers(workers) -> int:
+    """A ``--workers`` value as a count: ``auto`` is :func:`tnmjx.cli.main_workers`, else :func:`check_workers`."""
     from tnmjx.cli import main_workers
 
-    workers = main_workers() if args.workers in (None, "auto") else check_workers(args.workers)
-    return Workspace(get_scale(args.scale), Path(args.results), Path(args.renders), workers,
+    return main_workers() if workers == "auto" else check_workers(workers)
+
+
+def workspace_from(args) -> Workspace:
+    return Workspace(get_scale(args.scale), Path(args.results), Path(args.renders), resolve_workers(args.workers),
                      args.scheduler, not args.quiet)
 
 
@@ -564,6 +568,13 @@ def save_figure(fig, path: Path) -> Path:
     fig.savefig(path, dpi=120)
     pyplot().close(fig)
     return Path(path)
+
+
+def write_unreported(ws: Workspace, study: str, res: dict, started: float) -> Path:
+    """Write ``res`` as a study's ``results.json`` between two units of work, marked as not reported: what
+    a stop by a signal (or a crash) before the next one leaves for ``--report-only``."""
+    return write_json(ws.study_dir(study) / "results.json",
+                      {**res, "stopped": STOPPED_UNREPORTED, "wall_s": time.monotonic() - started})
 
 
 def finish(ws: Workspace, study, res: dict, started: float | None) -> dict:

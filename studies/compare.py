@@ -30,7 +30,6 @@ from pathlib import Path
 import numpy as np
 
 from studies.common import (
-    STOPPED_UNREPORTED,
     Budget,
     Report,
     Workspace,
@@ -44,6 +43,7 @@ from studies.common import (
     save_figure,
     scale_note,
     write_json,
+    write_unreported,
 )
 from tnmjx.errors import BudgetExhausted
 
@@ -168,7 +168,6 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     beta, beta_source = ws.beta()
     survey = read_json(Path(ws.results) / "survey" / sc.name / "results.json")
     n_dataset = survey["n_subgraphs"] * survey["n_nodes"]
-    path = ws.study_dir(NAME) / "results.json"
     runs: dict[str, dict] = {}
     ev = ws.evaluator(budget, beta=beta)
     pending = list(RUNS)
@@ -199,9 +198,7 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
                     runs[name]["n_evals_with_dataset"] = runs[name]["n_evals"] + n_dataset
                 if runs[name]["done"]:
                     pending.remove(name)
-                # what a stop by a signal (or a crash) before the next turn leaves for --report-only
-                write_json(path, {**_result(ws, runs, beta, beta_source, n_dataset), "stopped": STOPPED_UNREPORTED,
-                                  "wall_s": time.monotonic() - started})
+                write_unreported(ws, NAME, _result(ws, runs, beta, beta_source, n_dataset), started)
     finally:
         ev.close()
     return finish(ws, sys.modules[__name__], _result(ws, runs, beta, beta_source, n_dataset), started)

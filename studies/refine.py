@@ -16,7 +16,6 @@ from pathlib import Path
 import numpy as np
 
 from studies.common import (
-    STOPPED_UNREPORTED,
     Budget,
     Report,
     Workspace,
@@ -28,7 +27,7 @@ from studies.common import (
     require_complete,
     save_figure,
     scale_note,
-    write_json,
+    write_unreported,
 )
 from tnmjx.errors import BudgetExhausted
 
@@ -73,9 +72,7 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
                             "success": bool(o.success[0])},
                 "done": True,
             }
-            # what a stop by a signal (or a crash) before the next refinement leaves for --report-only
-            write_json(path, {**_result(ws, runs, beta, beta_source), "stopped": STOPPED_UNREPORTED,
-                              "wall_s": time.monotonic() - started})
+            write_unreported(ws, NAME, _result(ws, runs, beta, beta_source), started)
     finally:
         ev.close()
     return finish(ws, sys.modules[__name__], _result(ws, runs, beta, beta_source), started)

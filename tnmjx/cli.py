@@ -111,11 +111,11 @@ def _cmd_main(args) -> int:
     """The main job: the model family, then the default study (baseline capture + quick optimizer comparison)."""
     import studies
     from studies.cli import summary
-    from studies.common import Budget, Workspace, check_workers, get_scale
+    from studies.common import Budget, Workspace, get_scale, resolve_workers
     from tnmjx.design import N_COMBINATIONS, N_CONTINUOUS, baseline
     from tnmjx.model.validate import format_reports, write_models
 
-    workers = main_workers() if args.workers is None else check_workers(args.workers)
+    workers = resolve_workers(args.workers)
     print("tnmjx: design space and model family")
     print(f"  {N_CONTINUOUS} continuous variables, {N_COMBINATIONS} combinations "
           "(5 thrusters x 3 materials x 12 net shapes)")
@@ -179,9 +179,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="models", help="where the shape models are written")
     p.add_argument("--scale", default="quick", choices=("smoke", "quick", "paper"), help="scale of the default study")
     p.add_argument("--budget-minutes", type=float, default=None, help="stop the study cleanly after this long")
-    p.add_argument("--workers", type=int, default=None,
-                   help="evaluator workers (default: 2 on a machine of 2 cores or more, else 1; "
-                        "1 simulates in this process)")
+    from studies.common import workers_arg
+
+    p.add_argument("--workers", type=workers_arg, default="auto",
+                   help="evaluator workers: 1 (this process), more (a local Dask cluster) or auto (2 on a machine "
+                        "of 2 cores or more, else 1) (default: %(default)s)")
     p.add_argument("--mjx-step", action="store_true", help="also take one jitted mjx.step per model (slow)")
     p.set_defaults(func=_cmd_main)
     return parser

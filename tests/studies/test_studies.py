@@ -284,16 +284,11 @@ def test_store_throughput_counts_the_spells_of_running():
     assert store_throughput([])["missions"] == 0
 
 
-class InterruptAfter(Budget):
+class InterruptAfter(StopAfter):
     """A budget whose ``n+1``-th question raises KeyboardInterrupt: a Ctrl-C between two units of work."""
 
-    def __init__(self, n: int):
-        super().__init__()
-        self.n = n
-
     def __call__(self) -> bool:
-        self.n -= 1
-        if self.n < 0:
+        if super().__call__():
             raise KeyboardInterrupt
         return False
 
