@@ -23,9 +23,14 @@ def random_design(rng, shape) -> Design:
     return Design(tuple(x), combination_index(int(rng.integers(1, 6)), int(rng.integers(1, 4)), shape.n_k, shape.k_cls))
 
 
+# Compiling an MJX step costs 20-40 s a shape on a 2-core machine. The default run compiles the smallest and the
+# largest model (N_k = 9 and 13, the two ends of the closing-thread range); the other ten shapes, which differ only
+# in their size or in which knots the closing thread runs through, are compiled in the slow run.
+MJX_STEP_DEFAULT = (SHAPES[0], SHAPES[-1])
+
+
 @pytest.mark.parametrize("shape", SHAPES, ids=lambda s: s.name)
 def test_compiles_steps_and_converts_to_mjx(shape_models, shape):
-    import jax
     from mujoco import mjx
 
     sm = shape_models[shape]
@@ -38,9 +43,45 @@ def test_compiles_steps_and_converts_to_mjx(shape_models, shape):
     d = mujoco.MjData(m)
     mujoco.mj_step(m, d)
     assert np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))
+    # MJX takes the model (an unsupported feature raises here) and lays out its data with the same sizes
+    mx = mjx.put_model(m)
+    dx = mjx.make_data(mx)
+    assert (mx.nq, mx.nv, mx.nu, mx.ntendon) == (m.nq, m.nv, m.nu, m.ntendon)
+    assert dx.qpos.shape == (m.nq,) and dx.ten_length.shape == (m.ntendon,)
+
+
+@pytest.mark.parametrize(
+    "shape", [s if s in MJX_STEP_DEFAULT else pytest.param(s, marks=pytest.mark.slow) for s in SHAPES],
+    ids=lambda s: s.name,
+)
+def test_mjx_step_compiles_and_agrees_with_c(shape_models, shape):
+    """One step from rest: the C engine moves nothing; MJX moves no more than its float32 rounding explains.
+
+    The model starts at rest with no gravity and every thread at its rest length. In the C engine the float64
+    rounding of the thread lengths leaves a force of ~1e-10 N, so a wrong rest length shows up there. MJX steps the
+    same MjModel in float32 (JAX's default): rounding the knot positions to float32 makes a strain of up to about
+    2 eps |x| / L0, which pulls a knot with up to 4 E A times that. One step of that force on the lightest knot
+    bounds MJX's velocities (measured on the two default shapes: 0.005-0.012 m/s, 1/26-1/5 of the bound).
+    """
+    import jax
+    from mujoco import mjx
+
+    rng = np.random.default_rng(shape.n_k * 10 + shape.k_cls)
+    m, p = design_model(shape_models[shape], random_design(rng, shape))
+    d = mujoco.MjData(m)
+    mujoco.mj_step(m, d)
+    np.testing.assert_allclose(d.qpos, m.qpos0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(d.qvel, 0.0, atol=1e-9)
+
     mx = mjx.put_model(m)
     dx = jax.jit(mjx.step)(mx, mjx.make_data(mx))
-    assert np.all(np.isfinite(np.asarray(dx.qpos))) and np.all(np.isfinite(np.asarray(dx.qvel)))
+    qpos, qvel = np.asarray(dx.qpos), np.asarray(dx.qvel)
+    assert np.all(np.isfinite(qpos)) and np.all(np.isfinite(qvel))
+    eps = np.finfo(qpos.dtype).eps
+    np.testing.assert_allclose(qpos, m.qpos0, rtol=0, atol=4 * eps * np.abs(m.qpos0).max())
+    strain = 2 * eps * np.abs(p.knot_pos).max() / p.L0
+    v_bound = m.opt.timestep * 4 * p.thread_ea[p.thread_class == NET].max() * strain / p.knot_mass.min()
+    assert np.abs(qvel).max() <= v_bound, (np.abs(qvel).max(), v_bound)
 
 
 @pytest.mark.parametrize("shape", [SHAPES[0], SHAPES[5], SHAPES[11]], ids=lambda s: s.name)
