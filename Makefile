@@ -5,6 +5,10 @@ PYTHON ?= python3.11
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
+# test processes (pytest-xdist, one file per process at a time): the cores, at most 4 (each process holds its own
+# JAX compilations); TEST_WORKERS=0 runs them in one process
+TEST_WORKERS ?= $(shell n=$$(nproc 2>/dev/null || echo 1); [ $$n -gt 4 ] && n=4; echo $$n)
+PYTEST := $(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 .PHONY: run test test-slow lint models bench setup system clean
 
@@ -12,10 +16,10 @@ run: setup
 	MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa $(PY) -m tnmjx.cli main
 
 test: setup
-	MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa $(PY) -m pytest -q
+	MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa $(PYTEST)
 
 test-slow: setup
-	MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa $(PY) -m pytest -q -m slow
+	MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa $(PYTEST) -m slow
 
 lint: setup
 	$(VENV)/bin/ruff check tnmjx studies tests benchmarks
