@@ -216,11 +216,14 @@ class Workspace:
 # files
 # ---------------------------------------------------------------------------
 def write_json(path: Path, data: Any) -> Path:
-    """Write JSON atomically (a crash never leaves half a file)."""
+    """Write JSON atomically (a crash never leaves half a file); a file that already says the same is left as is."""
     path = Path(path)
+    text = json.dumps(jsonable(data), indent=1, sort_keys=True)
+    if path.is_file() and path.read_text() == text:
+        return path
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(jsonable(data), indent=1, sort_keys=True))
+    tmp.write_text(text)
     os.replace(tmp, path)
     return path
 

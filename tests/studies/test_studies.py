@@ -358,7 +358,10 @@ def test_report_only_rewrites_every_finished_study_from_its_results(pipeline, tm
                 p.unlink()
     with Store(ws.store_path) as st:
         n_stored = len(st)
+    stamps = {n: (ws.study_dir(n) / "results.json").stat().st_mtime_ns for n in studies.STUDIES}
     results = studies.rewrite("all", ws)
+    # a finished study's results say the same, so their file is not written again
+    assert {n: (ws.study_dir(n) / "results.json").stat().st_mtime_ns for n in studies.STUDIES} == stamps
     assert [r["name"] for r in results] == list(studies.STUDIES) and all(r["complete"] for r in results)
     for n in studies.STUDIES:
         report = (ws.study_dir(n) / "report.md").read_text()
