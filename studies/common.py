@@ -405,9 +405,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="smoke (seconds, tests), quick (minutes), paper (the study's sizes, hours)")
     parser.add_argument("--budget-minutes", type=float, default=None,
                         help="stop cleanly after this much wall time; rerun to resume (default: %(default)s, no limit)")
-    parser.add_argument("--workers", type=workers_arg, default="auto",
-                        help="evaluator workers: 1 (this process on every core), more (a local Dask cluster) or "
-                             "auto (2 where there are 2 cores or more, else 1) (default: %(default)s)")
+    parser.add_argument("--workers", type=workers_arg, default="auto", help=WORKERS_HELP)
     parser.add_argument("--scheduler", default=None, help="a Dask scheduler address to run the missions on")
     parser.add_argument("--results", type=Path, default=RESULTS_DIR, help="root of the reports")
     parser.add_argument("--renders", type=Path, default=RENDERS_DIR, help="root of images and videos")
@@ -415,6 +413,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--report-only", action="store_true",
                         help="simulate nothing: write the reports and figures again from the results, the data set "
                              "and the evaluation store (after a run stopped by a signal; safe beside a running study)")
+
+
+WORKERS_HELP = ("evaluator workers: 1 (this process on every core), more (a local Dask cluster) or "
+                "auto (2 where there are 2 cores or more, else 1) (default: %(default)s)")
 
 
 def workers_arg(text: str):

@@ -179,11 +179,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="models", help="where the shape models are written")
     p.add_argument("--scale", default="quick", choices=("smoke", "quick", "paper"), help="scale of the default study")
     p.add_argument("--budget-minutes", type=float, default=None, help="stop the study cleanly after this long")
-    from studies.common import workers_arg
+    from studies.common import WORKERS_HELP, workers_arg
 
-    p.add_argument("--workers", type=workers_arg, default="auto",
-                   help="evaluator workers: 1 (this process), more (a local Dask cluster) or auto (2 on a machine "
-                        "of 2 cores or more, else 1) (default: %(default)s)")
+    p.add_argument("--workers", type=workers_arg, default="auto", help=WORKERS_HELP)
     p.add_argument("--mjx-step", action="store_true", help="also take one jitted mjx.step per model (slow)")
     p.set_defaults(func=_cmd_main)
     return parser
