@@ -111,6 +111,38 @@ def test_local_workers_share_the_cores():
     assert set(caps.values()) == {local_nthread(2, os.cpu_count())}
 
 
+def test_local_cluster_keeps_its_bookkeeping_rare_and_leaves_the_callers_config():
+    """Scheduler, workers and nannies start with LOCAL_CLUSTER_CONFIG; the caller's Dask config is untouched."""
+    import dask
+
+    from tnmjx.evaluate.dask_backend import LOCAL_CLUSTER_CONFIG, DaskBackend
+
+    keys = tuple(LOCAL_CLUSTER_CONFIG)
+    before = {k: dask.config.get(k) for k in keys}
+    assert before != LOCAL_CLUSTER_CONFIG  # otherwise the test could not tell
+    with DaskBackend(EvaluateConfig(sim=SHORT, workers=2)) as backend:
+        assert {k: dask.config.get(k) for k in keys} == before
+        scheduler = backend.cluster.scheduler
+        assert scheduler._tick_interval == 0.5
+        assert scheduler.periodic_callbacks["monitor"].callback_time == 2000
+
+        def seen(dask_worker):
+            return ({k: dask.config.get(k) for k in keys}, dask_worker._tick_interval,
+                    "profile" in dask_worker.periodic_callbacks,
+                    dask_worker.periodic_callbacks["memory_monitor"].callback_time,
+                    dask_worker.periodic_callbacks["monitor"].callback_time)
+
+        workers = backend.client.run(seen)
+        nannies = backend.client.run(lambda dask_worker: dask_worker.memory_manager.memory_monitor_interval,
+                                     nanny=True)
+    assert len(workers) == 2
+    for cfg, tick, profiling, memory_ms, system_ms in workers.values():
+        assert cfg == LOCAL_CLUSTER_CONFIG
+        assert tick == 0.5 and not profiling
+        assert memory_ms == 1000 and system_ms == 2000
+    assert set(nannies.values()) == {1.0}
+
+
 def test_a_script_without_a_main_guard_is_told_why_workers_fail(tmp_path):
     """Spawned workers re-run an unguarded script's top level; the error says so instead of 'Nanny failed'."""
     import subprocess

@@ -11,6 +11,11 @@ runs at most ``cores // workers`` rollout threads (:func:`local_nthread`)
 unless the batch's ``SimConfig.nthread`` says otherwise, so two workers on
 two cores start two threads, not four.  A remote worker keeps the default
 (all of its machine's cores).
+A local cluster also makes Dask's periodic bookkeeping rarer
+(:data:`LOCAL_CLUSTER_CONFIG`): with Dask's defaults its event loops, the
+profiler and the system and memory monitors of a coordinator and two idle
+workers take about 17 % of one core between them, which a 2-core machine
+takes from the simulations (``benchmarks/bench_dask_overhead.py``).
 Results come back to the coordinating process, which commits each batch to
 the store as it completes; workers never touch the store.
 
@@ -38,6 +43,18 @@ except ImportError:  # pragma: no cover - exercised only without distributed
     _WorkerPlugin = object
 
 
+#: Dask settings a local cluster starts with (a remote cluster keeps its own): its
+#: bookkeeping, made rarer.  Without a dashboard nothing reads the profiler or the system
+#: monitor; the tick only measures how long the event loop was blocked; the memory monitor
+#: checks the workers' memory limits once a second instead of ten times.
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.admin.tick.interval": "500ms",  # Dask: 20 ms
+    "distributed.admin.system-monitor.interval": "2s",  # Dask: 500 ms
+    "distributed.worker.profile.enabled": False,  # Dask: sampled every 10 ms
+    "distributed.worker.memory.monitor-interval": "1s",  # Dask: 100 ms
+}
+
+
 def local_nthread(workers: int, cores: int | None = None) -> int:
     """C-engine threads per worker of a local cluster: the cores shared out, at least one."""
     cores = cores if cores is not None else (os.cpu_count() or 1)
@@ -52,16 +69,23 @@ def job_for_worker(job: BatchJob, nthread: int | None) -> BatchJob:
 
 
 def local_cluster(workers: int):
-    """A ``LocalCluster`` of ``workers`` single-threaded worker processes on 127.0.0.1, without a dashboard."""
+    """A ``LocalCluster`` of ``workers`` single-threaded worker processes on 127.0.0.1, without a dashboard.
+
+    The scheduler, the nannies and the workers they spawn take
+    :data:`LOCAL_CLUSTER_CONFIG` when they are made (a restarted worker too: its nanny
+    keeps the configuration it was made with).
+    """
+    import dask
     from distributed import LocalCluster
 
     # The scheduler opens an HTTP server (health and metrics routes) even without the
     # dashboard, on port 8787 unless told otherwise: a free port on 127.0.0.1 instead, so a
     # second cluster on the machine neither collides nor warns.
     try:
-        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                            dashboard_address=None, silence_logs=logging.ERROR,
-                            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
+        with dask.config.set(LOCAL_CLUSTER_CONFIG):
+            return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                dashboard_address=None, silence_logs=logging.ERROR,
+                                scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
     except RuntimeError as exc:
         # Most often a script without a main guard: each spawned worker imports the main module,
         # runs the script's top level again and fails there before it can serve.
