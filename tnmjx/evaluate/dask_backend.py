@@ -12,9 +12,9 @@ unless the batch's ``SimConfig.nthread`` says otherwise, so two workers on
 two cores start two threads, not four.  A remote worker keeps the default
 (all of its machine's cores).
 A local cluster also makes Dask's periodic bookkeeping rarer
-(:data:`LOCAL_CLUSTER_CONFIG`): with Dask's defaults its event loops, the
+(:data:`LOCAL_CLUSTER_CONFIG`): with Dask's defaults the event loops, the
 profiler and the system and memory monitors of a coordinator and two idle
-workers take about 17 % of one core between them, which a 2-core machine
+workers take about a fifth of one core between them, which a 2-core machine
 takes from the simulations (``benchmarks/bench_dask_overhead.py``).
 Results come back to the coordinating process, which commits each batch to
 the store as it completes; workers never touch the store.
