@@ -358,8 +358,9 @@ def store_throughput(batches: list[dict], gap_s: float = 600.0) -> dict:
     (a batch of long missions keeps its run going however long it takes).  Each run counts from its
     first batch's start to its last commit (a batch without a wall time counts from its commit, and
     its missions are left out).  Returns missions counted, running seconds and missions per minute
-    (``per_min`` None where no time was counted), and the same of the latest run (``last_*``: a
-    machine slower or faster than the earlier runs' shows there).
+    (``per_min`` None where no time was counted), ``gap_s``, and the same of the latest run (``last_*``:
+    a machine slower or faster than the earlier runs' shows there; runs started less than ``gap_s``
+    apart count as one).
     """
     rows = sorted((b["committed_at"], b["size"], b.get("wall_time") or 0.0)
                   for b in batches if b.get("committed_at") is not None)
@@ -375,7 +376,7 @@ def store_throughput(batches: list[dict], gap_s: float = 600.0) -> dict:
     missions = int(sum(sp[2] for sp in spells))
     running = float(sum(sp[1] - sp[0] for sp in spells))
     last = spells[-1] if spells else [0.0, 0.0, 0]
-    return {"missions": missions, "running_s": running, "per_min": rate(missions, running),
+    return {"missions": missions, "running_s": running, "per_min": rate(missions, running), "gap_s": float(gap_s),
             "last_missions": int(last[2]), "last_running_s": float(last[1] - last[0]),
             "last_per_min": rate(last[2], last[1] - last[0])}
 
@@ -400,6 +401,10 @@ def design_row(design) -> dict:
 # ---------------------------------------------------------------------------
 # entry points
 # ---------------------------------------------------------------------------
+WORKERS_HELP = ("evaluator workers: 1 (this process on every core), more (a local Dask cluster) or "
+                "auto (2 where there are 2 cores or more, else 1) (default: %(default)s)")
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scale", choices=tuple(SCALES), default="quick",
                         help="smoke (seconds, tests), quick (minutes), paper (the study's sizes, hours)")
@@ -413,10 +418,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--report-only", action="store_true",
                         help="simulate nothing: write the reports and figures again from the results, the data set "
                              "and the evaluation store (after a run stopped by a signal; safe beside a running study)")
-
-
-WORKERS_HELP = ("evaluator workers: 1 (this process on every core), more (a local Dask cluster) or "
-                "auto (2 where there are 2 cores or more, else 1) (default: %(default)s)")
 
 
 def workers_arg(text: str):

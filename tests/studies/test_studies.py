@@ -273,7 +273,7 @@ def test_store_throughput_counts_the_spells_of_running():
     rows = [(100.0, 8, 100.0), (160.0, 4, 120.0), (220.0, 2, 60.0),
             (7400.0, 1, 50.0), (7430.0, 3, 40.0), (9135.0, 4, 1705.0)]
     tp = store_throughput([{"committed_at": c, "size": n, "wall_time": w} for c, n, w in rows])
-    assert tp["missions"] == 14 + 8 and tp["running_s"] == 220.0 + 1785.0
+    assert tp["missions"] == 14 + 8 and tp["running_s"] == 220.0 + 1785.0 and tp["gap_s"] == 600.0
     assert tp["per_min"] == pytest.approx(60 * 22 / 2005)
     assert (tp["last_missions"], tp["last_running_s"]) == (8, 1785.0)
     assert tp["last_per_min"] == pytest.approx(60 * 8 / 1785)
