@@ -283,7 +283,7 @@ def report(ws: Workspace, started: float | None = None) -> Path:
                     f"the {left} missions left need about {left / tp['per_min'] / 60:.1f} h.")
             last = tp.get("last_per_min")
             if last and tp["last_running_s"] < tp["running_s"]:
-                gap = tp.get("gap_s", 600.0) / 60
+                gap = tp["gap_s"] / 60
                 text += (f" Its latest spell of running (runs less than {gap:.0f} min apart count as one) "
                          f"committed {last:.2f} a minute over {tp['last_running_s'] / 60:.0f} min "
                          f"({tp['last_missions']} missions): at that rate, {left / last / 60:.1f} h.")
