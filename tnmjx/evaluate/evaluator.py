@@ -352,6 +352,7 @@ def evaluate(
     cache: ShapeModelCache | None = None,
     backend=None,
     stop: Callable[[], bool] | None = None,
+    stop_before_start: bool = False,
 ) -> Results:
     """Evaluate B designs in one scenario; see the module doc.
 
@@ -371,6 +372,12 @@ def evaluate(
             wall-clock budget); when it returns True the call raises
             :class:`~tnmjx.errors.BudgetExhausted` with every finished batch
             already in the store.
+        stop_before_start: ask ``stop`` before the first batch as well, so
+            that a budget already spent starts nothing (the call raises
+            before simulating).  By default the first batches are started
+            whatever ``stop`` says, so that every call makes progress;
+            :class:`CaptureEvaluator` asks first from its second simulating
+            call on, so a run past its budget starts no new batches.
 
     Returns:
         :class:`Results` in the order of ``designs``.
@@ -392,13 +399,14 @@ def evaluate(
     cache = ShapeModelCache() if cache is None else cache
     st, owned = open_store(store)
     try:
-        return _evaluate(designs, scenario, config, st, simulate_fn, cache, backend, stop)
+        return _evaluate(designs, scenario, config, st, simulate_fn, cache, backend, stop, stop_before_start)
     finally:
         if owned:
             st.close()
 
 
-def _evaluate(designs, scenario, config, st: Store, simulate_fn, cache, backend, stop=None) -> Results:
+def _evaluate(designs, scenario, config, st: Store, simulate_fn, cache, backend, stop=None,
+              stop_before_start=False) -> Results:
     settings = keys_mod.settings_json(config.sim)
     settings_key = keys_mod.digest(settings)
     scen_text = keys_mod.scenario_json(scenario)
@@ -411,6 +419,8 @@ def _evaluate(designs, scenario, config, st: Store, simulate_fn, cache, backend,
         if k not in found and k not in first:
             first[k] = i
     todo = list(first.values())  # input positions of the distinct designs still to simulate
+    if todo and stop_before_start and stop is not None and stop():
+        raise BudgetExhausted(f"budget spent before this call started: 0 of {len(todo)} missions simulated")
     if todo:
         _simulate(todo, designs, texts, keys, scen_text, scenario, config, st, settings, settings_key,
                   simulate_fn, cache, backend, n_cached=int(cached.sum()), stop=stop)
@@ -485,7 +495,12 @@ class CaptureEvaluator:
         config: an :class:`EvaluateConfig`.
         store: a :class:`Store` or a path (default: in memory).
         simulate_fn: see :func:`evaluate`.
-        stop: see :func:`evaluate` (a wall-clock budget).
+        stop: see :func:`evaluate` (a wall-clock budget).  The first call
+            that has missions to simulate starts its first batches whatever
+            ``stop`` says (so every run makes progress); once one has, a call
+            made after ``stop`` says stop starts none and raises
+            :class:`~tnmjx.errors.BudgetExhausted` (lookups of stored
+            designs still answer).
     """
 
     def __init__(self, scenario: Scenario | None = None, config: EvaluateConfig | None = None,
@@ -498,6 +513,7 @@ class CaptureEvaluator:
         self.stop = stop
         self.cache = ShapeModelCache()
         self._backend = None
+        self._simulated = False  # some call of this evaluator has started batches
         self.last: Results | None = None
 
     def __call__(self, designs: Sequence[Design]) -> tuple[np.ndarray, np.ndarray]:
@@ -506,9 +522,14 @@ class CaptureEvaluator:
             from tnmjx.evaluate.dask_backend import DaskBackend
 
             self._backend = DaskBackend(self.config).__enter__()
-        self.last = evaluate(list(designs), self.scenario, config=self.config, store=self.store,
-                             simulate_fn=self.simulate_fn, cache=self.cache, backend=self._backend,
-                             stop=self.stop)
+        try:
+            self.last = evaluate(list(designs), self.scenario, config=self.config, store=self.store,
+                                 simulate_fn=self.simulate_fn, cache=self.cache, backend=self._backend,
+                                 stop=self.stop, stop_before_start=self._simulated)
+        except BudgetExhausted:
+            self._simulated = True  # raised after a committed batch, or before any once this was set
+            raise
+        self._simulated = self._simulated or self.last.simulated > 0
         return self.last.objective.copy(), self.last.violation.copy()
 
     def close(self) -> None:
