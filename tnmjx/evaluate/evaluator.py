@@ -419,9 +419,9 @@ def _evaluate(designs, scenario, config, st: Store, simulate_fn, cache, backend,
         if k not in found and k not in first:
             first[k] = i
     todo = list(first.values())  # input positions of the distinct designs still to simulate
-    if todo and stop_before_start and stop is not None and stop():
-        raise BudgetExhausted(f"budget spent before this call started: 0 of {len(todo)} missions simulated")
     if todo:
+        if stop_before_start and stop is not None and stop():
+            raise BudgetExhausted(f"budget spent before this call started: 0 of {len(todo)} missions simulated")
         _simulate(todo, designs, texts, keys, scen_text, scenario, config, st, settings, settings_key,
                   simulate_fn, cache, backend, n_cached=int(cached.sum()), stop=stop)
         found.update(st.get(first))
