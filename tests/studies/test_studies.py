@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace as dataclasses_replace
 from pathlib import Path
 
 import numpy as np
@@ -89,6 +90,55 @@ def test_training_table_covers_every_lambda(pipeline):
     for r in res["runs"].values():
         assert 0.0 <= r["best"]["sign_acc"] <= 1.0 and Path(r["checkpoint"]).is_file()
     assert "lambda_cycle study" in (ws.study_dir("training") / "report.md").read_text()
+    cf = res["context_free"]
+    assert cf["chance"] == 0.5 and all(0.0 <= cf[k] <= 1.0 for k in ("combination_mean", "attribute_levels"))
+    assert "Against rankers that ignore the continuous design" in (ws.study_dir("training") / "report.md").read_text()
+
+
+def _ranker_dataset(f_of, n_sub=40, n=12, seed=3):
+    """A data set over the tethernet catalogue's features whose objective is ``f_of(features, x)``."""
+    from tnmjx.design import catalogue
+    from tnmjx.recommend import SubgraphDataset
+
+    rng = np.random.default_rng(seed)
+    feats = catalogue.feature_matrix()
+    nodes = np.stack([rng.choice(len(feats), n, replace=False) for _ in range(n_sub)])
+    x = rng.uniform(size=(n_sub, 17))
+    f = np.stack([f_of(feats[nodes[s]], x[s]) for s in range(n_sub)])
+    return SubgraphDataset(nodes=nodes, x=x, f=f, v=np.zeros_like(f), done=np.ones(n_sub, bool),
+                           features=feats, metadata={})
+
+
+def _levels(z):
+    """Each attribute's level index (0, 1, ...) in the catalogue, for a (n, 7) feature array."""
+    from tnmjx.design import catalogue
+
+    feats = catalogue.feature_matrix()
+    return np.stack([np.searchsorted(np.unique(feats[:, k]), z[:, k]) for k in range(z.shape[1])], 1)
+
+
+def _additive(z):
+    """An objective additive in the attributes, an integer code of the combination (no two combinations tie)."""
+    lv = _levels(z)
+    return lv[:, 0] + 5.0 * lv[:, 3] + 15.0 * lv[:, 5] + 45.0 * lv[:, 6]  # thruster, material, N_k, K_cls
+
+
+def test_context_free_rankers_score_what_they_can_and_cannot_see():
+    from studies.training import context_free_rankers
+
+    tr, va = np.arange(30), np.arange(30, 40)
+    # additive in the attributes and the same for every continuous design: the additive ranker orders it exactly
+    ds = _ranker_dataset(lambda z, x: _additive(z))
+    cf = context_free_rankers(ds, tr, va)
+    assert cf["attribute_levels"] == pytest.approx(1.0) and cf["combination_mean"] > 0.8
+    # the attributes' effect changes sign with the continuous design: a ranker that ignores it is at chance
+    ds = _ranker_dataset(lambda z, x: _additive(z) * (1.0 if x[0] > 0.5 else -1.0))
+    cf = context_free_rankers(ds, tr, va)
+    assert abs(cf["attribute_levels"] - 0.5) < 0.15 and abs(cf["combination_mean"] - 0.5) < 0.15
+    # nodes not evaluated (NaN) are left out of the count, not scored as ties
+    f = ds.f.copy()
+    f[va[0], :6] = np.nan
+    assert 0.0 <= context_free_rankers(dataclasses_replace(ds, f=f), tr, va)["attribute_levels"] <= 1.0
 
 
 def test_compare_runs_share_the_initial_population(pipeline):
