@@ -135,10 +135,14 @@ def test_context_free_rankers_score_what_they_can_and_cannot_see():
     ds = _ranker_dataset(lambda z, x: _additive(z) * (1.0 if x[0] > 0.5 else -1.0))
     cf = context_free_rankers(ds, tr, va)
     assert abs(cf["attribute_levels"] - 0.5) < 0.15 and abs(cf["combination_mean"] - 0.5) < 0.15
-    # nodes not evaluated (NaN) are left out of the count, not scored as ties
+    # nodes not evaluated (NaN) are left out of the fit and of the count: the additive objective is still ordered
+    # exactly, where a NaN let into either would spoil every score
+    ds = _ranker_dataset(lambda z, x: _additive(z))
     f = ds.f.copy()
+    f[tr[0], :6] = np.nan
     f[va[0], :6] = np.nan
-    assert 0.0 <= context_free_rankers(dataclasses_replace(ds, f=f), tr, va)["attribute_levels"] <= 1.0
+    cf = context_free_rankers(dataclasses_replace(ds, f=f), tr, va)
+    assert cf["attribute_levels"] == pytest.approx(1.0) and cf["combination_mean"] > 0.8
 
 
 def test_compare_runs_share_the_initial_population(pipeline):
