@@ -320,7 +320,7 @@ class Report:
         if started is not None:
             self.para(f"Wall time of this run: {(time.monotonic() - started) / 60:.1f} min.")
         elif wall_s is not None:
-            self.para(f"Wall time of the run that wrote these results: {wall_s / 60:.1f} min.")
+            self.para(f"Wall time of the run that computed these results: {wall_s / 60:.1f} min.")
 
     def heading(self, text: str, level: int = 2) -> None:
         self.lines += ["#" * level + " " + text, ""]
@@ -576,6 +576,14 @@ def save_figure(fig, path: Path) -> Path:
     return Path(path)
 
 
+def _same_results(prev: dict | None, res: dict) -> bool:
+    """Whether the stored results ``prev`` (complete) say what ``res`` says, apart from the wall time."""
+    if not isinstance(prev, dict) or not prev.get("complete") or prev.get("stopped"):
+        return False
+    strip = lambda d: {k: v for k, v in d.items() if k != "wall_s"}  # noqa: E731
+    return json.loads(json.dumps(jsonable(strip(res)), sort_keys=True)) == strip(prev)
+
+
 def write_unreported(ws: Workspace, study: str, res: dict, started: float) -> Path:
     """Write ``res`` as a study's ``results.json`` between two units of work, marked as not reported: what
     a stop by a signal (or a crash) before the next one leaves for ``--report-only``."""
@@ -584,10 +592,20 @@ def write_unreported(ws: Workspace, study: str, res: dict, started: float) -> Pa
 
 
 def finish(ws: Workspace, study, res: dict, started: float | None) -> dict:
-    """Write a study's ``results.json``, redraw its figures and write its report; returns ``res``."""
+    """Write a study's ``results.json``, redraw its figures and write its report; returns ``res``.
+
+    A complete study run again (``tnmjx study all`` passes through the finished ones on its way to the
+    next) that finds the same results as the stored ones, apart from its wall time, recomputed nothing:
+    the wall time of the run that did the work is kept, in ``results.json`` and the report.
+    """
+    path = ws.study_dir(study.NAME) / "results.json"
     if started is not None:
         res["wall_s"] = time.monotonic() - started
-    write_json(ws.study_dir(study.NAME) / "results.json", res)
+        prev = read_json(path) if path.is_file() else None
+        if res.get("complete") and _same_results(prev, res):
+            res["wall_s"] = prev.get("wall_s")
+            started = None
+    write_json(path, res)
     study.plot(ws)
     study.report(ws, started)
     return res

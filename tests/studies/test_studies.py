@@ -422,9 +422,35 @@ def test_report_only_rewrites_every_finished_study_from_its_results(pipeline, tm
         # the same report, but for the wall-time line: written outside the run, it names the run's wall time
         strip = lambda text: [ln for ln in text.splitlines() if not ln.startswith("Wall time")]  # noqa: E731
         assert strip(report) == strip(before[n]), n
-        assert "Wall time of the run that wrote these results" in report, n
+        assert "Wall time of the run that computed these results" in report, n
         for line in report.splitlines():
             if line.startswith("!["):
                 assert (ws.study_dir(n) / line[line.index("](") + 2:-1]).is_file(), (n, line)
     with Store(ws.store_path) as st:
         assert len(st) == n_stored
+
+
+def test_a_finished_study_run_again_keeps_the_wall_time_of_the_run_that_did_the_work(pipeline, tmp_path):
+    import shutil
+
+    from studies.common import write_json
+
+    src, _ = pipeline
+    ws = _ws(tmp_path)
+    shutil.copytree(_ws(src).results, ws.results)
+    shutil.copytree(_ws(src).renders, ws.renders)
+    for name, wall_s in (("survey", 4321.0), ("training", 1234.5)):
+        path = ws.study_dir(name) / "results.json"
+        write_json(path, {**read_json(path), "wall_s": wall_s})
+        res = studies.module(name).run(ws, Budget())  # everything is in the store / the checkpoints
+        assert res["complete"] and read_json(path)["wall_s"] == wall_s, name
+        report = (ws.study_dir(name) / "report.md").read_text()
+        assert f"Wall time of the run that computed these results: {wall_s / 60:.1f} min." in report, name
+        assert "Wall time of this run" not in report, name
+    # results that differ from the stored ones (here beta, which a run takes from the store's outcomes)
+    # were computed by this run: its own wall time is reported
+    path = ws.study_dir("survey") / "results.json"
+    write_json(path, {**read_json(path), "wall_s": 4321.0, "beta": 99.0})
+    res = studies.module("survey").run(ws, Budget())
+    assert res["beta"] != 99.0 and res["wall_s"] < 4321.0
+    assert "Wall time of this run" in (ws.study_dir("survey") / "report.md").read_text()
