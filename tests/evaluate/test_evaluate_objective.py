@@ -66,3 +66,21 @@ def test_beta_from_store():
                 for i, (d, r) in enumerate(zip(designs, outcome_records(out), strict=True))]
         st.put_batch(rows, settings_key="s", settings="{}")
         assert beta_from_store(st) == pytest.approx(1.5 * out.fuel[out.success].max())
+
+
+def test_objective_has_the_same_bits_as_the_c_librarys_log_on_every_host():
+    """numpy's vectorised log differs in the last bit on AVX-512 hosts; the objective must not (a data set's
+    digest, and so the recommender's checkpoints, are resumed on whichever host a study continues)."""
+    rng = np.random.default_rng(7)
+    n = 20_000
+    cqi = rng.uniform(0.0, 50.0, n)
+    n_locked = rng.integers(0, 13, n)
+    got = objective(np.zeros(n), cqi, n_locked, np.zeros(n, bool), ObjectiveConfig(beta=1.7595841516030348))
+    want = [math.log((c - 2.5) ** 2 + 1.0) + math.log((k - 12.0) ** 2 + 1.0) + 1.7595841516030348
+            for c, k in zip(cqi.tolist(), n_locked.tolist())]
+    assert got.tolist() == want
+    # the survey outcome whose objective came out one bit apart on an AVX-512 host and an AVX2 host
+    assert f(1.166568492906121, 1.1774825967785758, 10, False, beta=1.7595841516030348) == 4.3802782915274046
+    # shape, NaN and a batch of one survive the element-wise log
+    assert objective([[0.1]], [[np.nan]], [[12]], [[False]]).shape == (1, 1)
+    assert np.isnan(objective([0.1], [np.nan], [12], [False])[0])

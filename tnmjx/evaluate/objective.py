@@ -13,6 +13,15 @@ set exists the documented default :data:`BETA_DEFAULT` = 1.0 kg is used
 any fuel seen.  A tension or numerical failure carries I_CQI = 50, N_L = 0
 (SPEC section 5), so it scores ln(47.5^2 + 1) + ln(145) + beta like any
 other failure of those values.
+
+The logarithms are taken element by element with the C library's ``log``
+(:func:`math.log`), not numpy's vectorised ``np.log``: numpy picks its log
+kernel by the CPU's SIMD extensions at run time, and its AVX-512 kernel
+differs from the others in the last bit for some arguments (one objective of
+the paper survey's 3,000 came out 4.380278291527404 on an AVX-512 host and
+4.3802782915274046 on an AVX2 host).  An objective must not depend on the
+host: the recommender's data set, its digest and the checkpoints trained
+from it are resumed on whichever machine a study continues.
 """
 
 from __future__ import annotations
@@ -69,8 +78,14 @@ def objective(fuel, cqi, n_locked, success, config: ObjectiveConfig | None = Non
     c = ObjectiveConfig() if config is None else config
     fuel, cqi, n_locked = (np.asarray(a, dtype=float) for a in (fuel, cqi, n_locked))
     success = np.asarray(success, dtype=bool)
-    penalty = np.log((cqi - c.cqi_limit) ** 2 + 1.0) + np.log((n_locked - c.n_segments) ** 2 + 1.0) + c.beta
+    penalty = _log((cqi - c.cqi_limit) ** 2 + 1.0) + _log((n_locked - c.n_segments) ** 2 + 1.0) + c.beta
     return np.where(success, fuel, penalty)
+
+
+def _log(a: np.ndarray) -> np.ndarray:
+    """ln, element by element through :func:`math.log` (the same bits on every host; see the module doc)."""
+    a = np.asarray(a, dtype=float)
+    return np.array([math.log(v) for v in a.ravel().tolist()], dtype=float).reshape(a.shape)
 
 
 def violation(cqi, n_locked, config: ObjectiveConfig | None = None) -> np.ndarray:
