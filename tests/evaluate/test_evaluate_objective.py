@@ -77,7 +77,7 @@ def test_objective_has_the_same_bits_as_the_c_librarys_log_on_every_host():
     n_locked = rng.integers(0, 13, n)
     got = objective(np.zeros(n), cqi, n_locked, np.zeros(n, bool), ObjectiveConfig(beta=1.7595841516030348))
     want = [math.log((c - 2.5) ** 2 + 1.0) + math.log((k - 12.0) ** 2 + 1.0) + 1.7595841516030348
-            for c, k in zip(cqi.tolist(), n_locked.tolist())]
+            for c, k in zip(cqi.tolist(), n_locked.tolist(), strict=True)]
     assert got.tolist() == want
     # the survey outcome whose objective came out one bit apart on an AVX-512 host and an AVX2 host
     assert f(1.166568492906121, 1.1774825967785758, 10, False, beta=1.7595841516030348) == 4.3802782915274046
