@@ -1,4 +1,4 @@
-"""What the benchmark scripts share: the machine's load, and writing a result file.
+"""What the benchmark scripts share: the machine's load, the host it ran on, and writing a result file.
 
 The scripts run as ``python benchmarks/<name>.py``, so this folder is on
 ``sys.path`` and ``from _common import ...`` finds this module.
@@ -7,6 +7,8 @@ The scripts run as ``python benchmarks/<name>.py``, so this folder is on
 from __future__ import annotations
 
 import json
+import os
+import platform
 from pathlib import Path
 from typing import Any
 
@@ -19,9 +21,28 @@ def load_average() -> float | None:
         return None
 
 
+def host() -> dict[str, Any]:
+    """The host a figure was measured on: CPU model, logical CPUs and whether it has AVX-512 (numpy's
+    vectorised math picks its kernels by it, and per-core speed differs between host kinds)."""
+    model, flags = platform.processor() or None, set()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            key, _, value = line.partition(":")
+            if key.strip() == "model name" and model in (None, "", platform.machine()):
+                model = value.strip()
+            elif key.strip() == "flags" and not flags:
+                flags = set(value.split())
+    except OSError:
+        pass
+    return {"cpu": model, "logical_cpus": os.cpu_count(), "avx512f": "avx512f" in flags if flags else None}
+
+
 def write_result(path: str | Path, data: Any) -> Path:
-    """Write ``data`` as indented JSON to ``path`` (folders made as needed) and say where."""
+    """Write ``data`` as indented JSON to ``path`` (folders made as needed) and say where; a dict gains
+    the :func:`host` it was measured on under ``"host"`` unless it names one."""
     path = Path(path)
+    if isinstance(data, dict) and "host" not in data:
+        data = {**data, "host": host()}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(data, indent=1))
     print(f"wrote {path}")

@@ -102,6 +102,7 @@ def main() -> int:
         "steal_share": steal,
         "wall_s": wall,
         "load_average_1min": {"before": load, "after": load_average()},
+        "max_load": args.max_load,
         "forced_on_busy_machine": bool(args.force and load is not None and load > args.max_load),
     }
     write_result(OUT / "bench_host_speed.json", result)
