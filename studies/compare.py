@@ -42,6 +42,7 @@ from studies.common import (
     require_complete,
     save_figure,
     scale_note,
+    store_throughput,
     write_json,
     write_unreported,
 )
@@ -138,6 +139,20 @@ def _one_iteration(budget: Budget):
     return stop
 
 
+def _initial_stored(ws: Workspace, problem, evaluator) -> dict:
+    """How much of a run's initial population (iteration 1, the same for both runs) is in the store: read
+    from the store only, for the progress of a run that has not finished its first iteration."""
+    from tnmjx.evaluate.keys import key_of, resolve
+    from tnmjx.optimize import MDPSOParams
+    from tnmjx.optimize.encodings import designs_of
+
+    sc = ws.scale
+    x0, combos = problem.initial(sc.pop, sc.seed, MDPSOParams.constrained(pop_size=sc.pop).sampler)
+    sim = resolve(evaluator.config.sim)
+    keys = {key_of(d, evaluator.scenario, sim) for d in designs_of(x0[:, :17], combos)}
+    return {"stored": len(evaluator.store.get(keys)), "missions": len(keys)}
+
+
 def _record(result, evaluator) -> dict:
     from tnmjx.optimize.encodings import designs_of
 
@@ -199,14 +214,21 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
                 if runs[name]["done"]:
                     pending.remove(name)
                 write_unreported(ws, NAME, _result(ws, runs, beta, beta_source, n_dataset), started)
+        initial = {n: _initial_stored(ws, problems[n], ev) for n in RUNS
+                   if n not in runs and not checkpoint_path(ws, n).is_file()}
+        throughput = store_throughput(ev.store.batches())
     finally:
         ev.close()
-    return finish(ws, sys.modules[__name__], _result(ws, runs, beta, beta_source, n_dataset), started)
+    res = _result(ws, runs, beta, beta_source, n_dataset, initial)
+    return finish(ws, sys.modules[__name__], {**res, "throughput": throughput}, started)
 
 
-def _result(ws: Workspace, runs: dict, beta: float, beta_source: str, n_dataset: int) -> dict:
-    """The comparison's results from its runs' records so far."""
+def _result(ws: Workspace, runs: dict, beta: float, beta_source: str, n_dataset: int,
+            initial: dict | None = None) -> dict:
+    """The comparison's results from its runs' records so far; ``initial``: per run that has not finished
+    its first iteration, :func:`_initial_stored`."""
     sc = ws.scale
+    initial = initial or {}
     done = [n for n in RUNS if runs.get(n, {}).get("done")]
     parts = []
     for n in RUNS:
@@ -214,6 +236,9 @@ def _result(ws: Workspace, runs: dict, beta: float, beta_source: str, n_dataset:
             parts.append(f"{LABELS[n]}: {runs[n]['n_iter']} iterations ({runs[n]['stop_reason']})")
         elif checkpoint_path(ws, n).is_file():
             parts.append(f"{LABELS[n]}: stopped inside an iteration, resumes from its checkpoint")
+        elif initial.get(n, {}).get("stored"):
+            parts.append(f"{LABELS[n]}: in its first iteration ({initial[n]['stored']} of the initial population's "
+                         f"{initial[n]['missions']} missions in the store)")
         else:
             parts.append(f"{LABELS[n]}: not started")
     return {"name": NAME, "scale": sc.name, "complete": len(done) == len(RUNS), "progress": "; ".join(parts),
@@ -283,10 +308,31 @@ def report(ws: Workspace, started: float | None = None) -> Path:
         if sc.name != "paper":
             rep.para(f"At the `{sc.name}` scale the runs are a few iterations of a tiny swarm: the table shows "
                      "that the comparison runs end to end, not which optimizer is better.")
+    if not res["complete"]:
+        rep.para(_pace(res, sc))
     p = ws.study_dir(NAME) / "convergence.png"
     if p.is_file():
         rep.figure(p, "Best objective against iterations (left) and function evaluations (right)")
     return rep.write()
+
+
+def _pace(res: dict, sc) -> str:
+    """What the runs still have before them at the latest run's rate of the store (an upper bound: a
+    particle that revisits a stored design costs nothing, and the stall rule may stop a run early)."""
+    tp = res.get("throughput") or {}
+    rate = tp.get("last_per_min")
+    if not rate:
+        return "No missions were timed in the store yet, so the time the runs still take is not estimated."
+    left = [sc.max_iter - res.get("runs", {}).get(n, {}).get("n_iter", 0) for n in RUNS
+            if not res.get("runs", {}).get(n, {}).get("done")]
+    per_iter_h = 2 * sc.pop / rate / 60.0
+    most_h = sum(left) * sc.pop / rate / 60.0
+    return (f"The latest run of the store simulated {tp['last_missions']} missions in "
+            f"{tp['last_running_s'] / 60:.1f} min ({rate:.2f} missions a minute). At that rate one iteration of "
+            f"both runs ({2 * sc.pop} missions) takes about {per_iter_h:.1f} h, and the iterations left before "
+            f"the cap of {sc.max_iter} ({' + '.join(map(str, left))}) at most {most_h:.0f} h "
+            f"({most_h / 24:.1f} days); designs already in the store cost nothing, and SPEC's stall rule "
+            "(15 iterations without an improvement beyond 1e-5) may end a run much sooner.")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -454,3 +454,37 @@ def test_a_finished_study_run_again_keeps_the_wall_time_of_the_run_that_did_the_
     res = studies.module("survey").run(ws, Budget())
     assert res["beta"] != 99.0 and res["wall_s"] < 4321.0
     assert "Wall time of this run" in (ws.study_dir("survey") / "report.md").read_text()
+
+
+def test_compare_stopped_in_its_first_iteration_says_how_much_of_it_is_stored(pipeline, tmp_path):
+    import shutil
+    import sqlite3
+
+    src, _ = pipeline
+    for k in range(1, 8):  # the first budget that stops the runs inside the initial population's batches
+        ws = _ws(tmp_path / f"cut{k}")
+        shutil.copytree(_ws(src).state_dir, ws.state_dir, dirs_exist_ok=True)
+        for p in ws.state_dir.glob("mdpso_*.npz"):
+            p.unlink()
+        for name in ("survey", "training"):
+            shutil.copytree(_ws(src).study_dir(name), ws.study_dir(name), dirs_exist_ok=True)
+        with sqlite3.connect(ws.store_path) as con:  # the initial population is to simulate again
+            con.execute("DELETE FROM evaluations")
+            con.execute("DELETE FROM batches")
+        res = studies.module("compare").run(ws, StopAfter(k))
+        with Store(ws.store_path) as st:
+            n = len(st)
+        if n > 0:
+            break
+    assert 0 < n < ws.scale.pop and not res["runs"], (k, n, res["progress"])
+    for label in ("integer-coded MDPSO", "GNN-aided MDPSO"):  # the same initial population
+        assert (f"{label}: in its first iteration ({n} of the initial population's {ws.scale.pop} missions in the "
+                "store)") in res["progress"]
+    report = (ws.study_dir("compare") / "report.md").read_text()
+    assert f"simulated {n} missions in" in report and "missions a minute" in report
+    assert f"the cap of {ws.scale.max_iter} ({ws.scale.max_iter} + {ws.scale.max_iter})" in report
+    # resumed, it simulates the rest of the initial population only, and reports iterations
+    res = studies.module("compare").run(ws, Budget())
+    assert res["complete"] and "first iteration" not in res["progress"]
+    with Store(ws.store_path) as st:
+        assert sum(b["size"] for b in st.batches()) == len(st)
