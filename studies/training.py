@@ -127,6 +127,10 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
             continue
         if budget():
             break
+        if r.get("done"):
+            why = ("the data set differs from the one it was trained on" if r.get("dataset_digest") != digest
+                   else "its checkpoint is missing")
+            print(f"training: lambda_cycle = {fmt(lam)}: {why}; training again", file=sys.stderr)
         cfg = TrainConfig(epochs=sc.epochs, patience=sc.patience, lambda_cycle=lam, seed=sc.seed)
         limit = None if budget.minutes is None else budget.remaining
         tr = train(ds, cfg, out_dir=model_dir(ws, lam), time_limit=limit, progress=False)

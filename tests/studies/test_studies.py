@@ -280,7 +280,7 @@ def test_study_workers_default_to_the_main_jobs(tmp_path, capsys):
     assert not (tmp_path / "w").exists()
 
 
-def test_reports_without_their_state_are_run_again(pipeline, tmp_path):
+def test_reports_without_their_state_are_run_again(pipeline, tmp_path, capsys):
     """A fresh checkout has the quick scale's reports but not its state: what is missing or stale is redone."""
     import shutil
 
@@ -294,8 +294,12 @@ def test_reports_without_their_state_are_run_again(pipeline, tmp_path):
     for p in ws.state_dir.glob("mdpso_*"):
         p.unlink()
     # training: the report says complete, the checkpoints are gone -> trained again, to the same history
+    capsys.readouterr()
     studies.module("training").run(ws, Budget())
     assert model_path(ws).is_file()
+    err = capsys.readouterr().err
+    assert all(f"lambda_cycle = {lam:g}: its checkpoint is missing; training again" in err
+               for lam in ws.scale.lambdas), err
     ref, again = (read_json(w.study_dir("training") / "results.json")["runs"] for w in (_ws(src), ws))
     assert again.keys() == ref.keys()
     for k in ref:
@@ -430,7 +434,7 @@ def test_report_only_rewrites_every_finished_study_from_its_results(pipeline, tm
         assert len(st) == n_stored
 
 
-def test_a_finished_study_run_again_keeps_the_wall_time_of_the_run_that_did_the_work(pipeline, tmp_path):
+def test_a_finished_study_run_again_keeps_the_wall_time_of_the_run_that_did_the_work(pipeline, tmp_path, capsys):
     import shutil
 
     from studies.common import write_json
@@ -454,6 +458,15 @@ def test_a_finished_study_run_again_keeps_the_wall_time_of_the_run_that_did_the_
     res = studies.module("survey").run(ws, Budget())
     assert res["beta"] != 99.0 and res["wall_s"] < 4321.0
     assert "Wall time of this run" in (ws.study_dir("survey") / "report.md").read_text()
+    # checkpoints of another data set are trained again, and the run says why
+    path = ws.study_dir("training") / "results.json"
+    old = read_json(path)
+    write_json(path, {**old, "runs": {k: {**r, "dataset_digest": "0" * 64} for k, r in old["runs"].items()}})
+    capsys.readouterr()
+    res = studies.module("training").run(ws, Budget())
+    assert res["complete"] and res["wall_s"] < 1234.5
+    assert {r["dataset_digest"] for r in res["runs"].values()} == {r["dataset_digest"] for r in old["runs"].values()}
+    assert capsys.readouterr().err.count("the data set differs from the one it was trained on; training again") == 3
 
 
 def test_compare_stopped_in_its_first_iteration_says_how_much_of_it_is_stored(pipeline, tmp_path):
