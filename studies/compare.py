@@ -217,10 +217,11 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
         initial = {n: _initial_stored(ws, problems[n], ev) for n in RUNS
                    if n not in runs and not checkpoint_path(ws, n).is_file()}
         throughput = store_throughput(ev.store.batches())
+        n_stored = len(ev.store)
     finally:
         ev.close()
     res = _result(ws, runs, beta, beta_source, n_dataset, initial)
-    return finish(ws, sys.modules[__name__], {**res, "throughput": throughput}, started)
+    return finish(ws, sys.modules[__name__], {**res, "throughput": throughput, "store_missions": n_stored}, started)
 
 
 def _result(ws: Workspace, runs: dict, beta: float, beta_source: str, n_dataset: int,
@@ -327,7 +328,11 @@ def _pace(res: dict, sc) -> str:
             if not res.get("runs", {}).get(n, {}).get("done")]
     per_iter_h = 2 * sc.pop / rate / 60.0
     most_h = sum(left) * sc.pop / rate / 60.0
-    return (f"The latest run of the store simulated {tp['last_missions']} missions in "
+    held = res.get("store_missions")
+    beyond = (f"The evaluation store holds {held} missions, {held - res['n_dataset']} beyond the data set's "
+              f"{res['n_dataset']} (the comparison's so far, a part-finished iteration's included). "
+              if held is not None else "")
+    return beyond + (f"The latest run of the store simulated {tp['last_missions']} missions in "
             f"{tp['last_running_s'] / 60:.1f} min ({rate:.2f} missions a minute). At that rate one iteration of "
             f"both runs ({2 * sc.pop} missions) takes about {per_iter_h:.1f} h, and the iterations left before "
             f"the cap of {sc.max_iter} ({' + '.join(map(str, left))}) at most {most_h:.0f} h "

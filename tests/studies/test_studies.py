@@ -474,6 +474,7 @@ def test_compare_stopped_in_its_first_iteration_says_how_much_of_it_is_stored(pi
     import sqlite3
 
     src, _ = pipeline
+    n_dataset = SCALES["smoke"].survey_subgraphs * SCALES["smoke"].survey_nodes
     for k in range(1, 8):  # the first budget that stops the runs inside the initial population's batches
         ws = _ws(tmp_path / f"cut{k}")
         shutil.copytree(_ws(src).state_dir, ws.state_dir, dirs_exist_ok=True)
@@ -481,12 +482,13 @@ def test_compare_stopped_in_its_first_iteration_says_how_much_of_it_is_stored(pi
             p.unlink()
         for name in ("survey", "training"):
             shutil.copytree(_ws(src).study_dir(name), ws.study_dir(name), dirs_exist_ok=True)
-        with sqlite3.connect(ws.store_path) as con:  # the initial population is to simulate again
-            con.execute("DELETE FROM evaluations")
-            con.execute("DELETE FROM batches")
+        with sqlite3.connect(ws.store_path) as con:  # the survey's missions stay, the comparison's go
+            con.execute("DELETE FROM evaluations WHERE rowid NOT IN "
+                        "(SELECT rowid FROM evaluations ORDER BY created_at, rowid LIMIT ?)", (n_dataset,))
+            con.execute("DELETE FROM batches WHERE batch_id NOT IN (SELECT batch_id FROM evaluations)")
         res = studies.module("compare").run(ws, StopAfter(k))
         with Store(ws.store_path) as st:
-            n = len(st)
+            n = len(st) - n_dataset
         if n > 0:
             break
     assert 0 < n < ws.scale.pop and not res["runs"], (k, n, res["progress"])
@@ -494,7 +496,10 @@ def test_compare_stopped_in_its_first_iteration_says_how_much_of_it_is_stored(pi
         assert (f"{label}: in its first iteration ({n} of the initial population's {ws.scale.pop} missions in the "
                 "store)") in res["progress"]
     report = (ws.study_dir("compare") / "report.md").read_text()
-    assert f"simulated {n} missions in" in report and "missions a minute" in report
+    tp = res["throughput"]  # the latest spell of the store: the survey's batches of seconds ago as well
+    assert tp["last_missions"] >= n and f"simulated {tp['last_missions']} missions in" in report
+    assert f"({tp['last_per_min']:.2f} missions a minute)" in report
+    assert f"holds {n_dataset + n} missions, {n} beyond the data set's {n_dataset}" in report
     assert f"the cap of {ws.scale.max_iter} ({ws.scale.max_iter} + {ws.scale.max_iter})" in report
     # resumed, it simulates the rest of the initial population only, and reports iterations
     res = studies.module("compare").run(ws, Budget())
