@@ -16,12 +16,14 @@ other failure of those values.
 
 The logarithms are taken element by element with the C library's ``log``
 (:func:`math.log`), not numpy's vectorised ``np.log``: numpy picks its log
-kernel by the CPU's SIMD extensions at run time, and its AVX-512 kernel
-differs from the others in the last bit for some arguments (one objective of
-the paper survey's 3,000 came out 4.380278291527404 on an AVX-512 host and
-4.3802782915274046 on an AVX2 host).  An objective must not depend on the
-host: the recommender's data set, its digest and the checkpoints trained
-from it are resumed on whichever machine a study continues.
+kernel by the CPU's SIMD extensions at run time.  On a host without AVX-512
+its float64 log gives the C library's bits (checked on 10^6 arguments); with
+AVX-512 it runs Intel's SVML kernel, which can differ in the last bit.  One
+objective of the paper survey's 3,000, computed on an earlier host, was
+4.380278291527404; computed on an AVX2 host, 4.3802782915274046.  An
+objective must not depend on the host: the recommender's data set, its
+digest and the checkpoints trained from it are resumed on whichever machine
+a study continues.
 """
 
 from __future__ import annotations
