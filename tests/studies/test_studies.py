@@ -32,6 +32,20 @@ def _ws(tmp: Path) -> Workspace:
     return Workspace(SCALES["smoke"], tmp / "results", tmp / "renders", progress=False)
 
 
+def _ready_to_compare(src: Path, tmp: Path) -> Workspace:
+    """A workspace with the pipeline's survey, training and store (nothing simulated twice) but no
+    optimizer checkpoints: the comparison starts afresh."""
+    import shutil
+
+    ws = _ws(tmp)
+    shutil.copytree(_ws(src).state_dir, ws.state_dir, dirs_exist_ok=True)
+    for p in ws.state_dir.glob("mdpso_*.npz"):
+        p.unlink()
+    for name in ("survey", "training"):
+        shutil.copytree(_ws(src).study_dir(name), ws.study_dir(name), dirs_exist_ok=True)
+    return ws
+
+
 @pytest.fixture(scope="module")
 def pipeline(tmp_path_factory):
     """Every study at smoke scale, run once by ``tnmjx study all``."""
@@ -219,20 +233,13 @@ def test_budget_stops_cleanly_and_resumes_without_simulating_twice(tmp_path):
 
 def test_compare_resumed_after_budget_equals_uninterrupted(pipeline, tmp_path):
     """Runs cut by the budget stand at the same iteration (they take turns); resumed, they finish as uninterrupted."""
-    import shutil
 
     src, _ = pipeline
     ref = read_json(_ws(src).study_dir("compare") / "results.json")
     key = lambda h: [(e["iteration"], e["best_f"], e["best_v"], e["n_evals"]) for e in h]  # noqa: E731
     both_cut = 0
     for n in (2, 5, 8, 11):
-        ws = _ws(tmp_path / f"cut{n}")
-        # reuse the pipeline's survey and training (and its store, so nothing is re-simulated) but no checkpoints
-        shutil.copytree(_ws(src).state_dir, ws.state_dir, dirs_exist_ok=True)
-        for p in ws.state_dir.glob("mdpso_*.npz"):
-            p.unlink()
-        for name in ("survey", "training"):
-            shutil.copytree(_ws(src).study_dir(name), ws.study_dir(name), dirs_exist_ok=True)
+        ws = _ready_to_compare(src, tmp_path / f"cut{n}")
         cut = studies.module("compare").run(ws, StopAfter(n))
         iters = {name: cut["runs"].get(name, {}).get("n_iter", 0) for name in ("integer", "gnn")}
         if cut["complete"]:
@@ -353,7 +360,6 @@ class InterruptAfter(StopAfter):
 
 def test_report_only_writes_a_stopped_run_from_what_it_stored(pipeline, tmp_path):
     """A run stopped by a signal writes no report; ``--report-only`` writes it from the store, simulating nothing."""
-    import shutil
 
     src, _ = pipeline
     ws = _ws(tmp_path)
@@ -382,12 +388,7 @@ def test_report_only_writes_a_stopped_run_from_what_it_stored(pipeline, tmp_path
     assert studies.rewrite("survey", ws)[0]["rows"] == res["rows"]
 
     # compare: stopped by Ctrl-C after some turns; the results of the finished iterations are reported
-    ws = _ws(tmp_path / "cmp")
-    shutil.copytree(_ws(src).state_dir, ws.state_dir, dirs_exist_ok=True)
-    for p in ws.state_dir.glob("mdpso_*.npz"):
-        p.unlink()
-    for name in ("survey", "training"):
-        shutil.copytree(_ws(src).study_dir(name), ws.study_dir(name), dirs_exist_ok=True)
+    ws = _ready_to_compare(src, tmp_path / "cmp")
     with pytest.raises(KeyboardInterrupt):
         studies.module("compare").run(ws, InterruptAfter(6))
     assert not (ws.study_dir("compare") / "report.md").exists()
@@ -470,18 +471,12 @@ def test_a_finished_study_run_again_keeps_the_wall_time_of_the_run_that_did_the_
 
 
 def test_compare_stopped_in_its_first_iteration_says_how_much_of_it_is_stored(pipeline, tmp_path):
-    import shutil
     import sqlite3
 
     src, _ = pipeline
     n_dataset = SCALES["smoke"].survey_subgraphs * SCALES["smoke"].survey_nodes
     for k in range(1, 8):  # the first budget that stops the runs inside the initial population's batches
-        ws = _ws(tmp_path / f"cut{k}")
-        shutil.copytree(_ws(src).state_dir, ws.state_dir, dirs_exist_ok=True)
-        for p in ws.state_dir.glob("mdpso_*.npz"):
-            p.unlink()
-        for name in ("survey", "training"):
-            shutil.copytree(_ws(src).study_dir(name), ws.study_dir(name), dirs_exist_ok=True)
+        ws = _ready_to_compare(src, tmp_path / f"cut{k}")
         with sqlite3.connect(ws.store_path) as con:  # the survey's missions stay, the comparison's go
             con.execute("DELETE FROM evaluations WHERE rowid NOT IN "
                         "(SELECT rowid FROM evaluations ORDER BY created_at, rowid LIMIT ?)", (n_dataset,))
