@@ -75,6 +75,21 @@ def test_a_failing_batch_writes_nothing(tmp_path):
         assert len(st) == 2
 
 
+def test_the_db_file_alone_holds_every_committed_batch_while_the_store_is_open(tmp_path):
+    """The side files (-wal, -shm) are lost when a machine is taken away or only the .db file is copied:
+    a batch must be in the main file as soon as put_batch returns, not at SQLite's 1,000-page checkpoint."""
+    import shutil
+
+    with Store(tmp_path / "s.db") as st:
+        st.put_batch(_rows(aiming_variants(2)), settings_key="s", settings="{}")
+        st.put_batch(_rows(aiming_variants(3), start=2), settings_key="s", settings="{}")
+        assert (tmp_path / "s.db-wal").is_file(), "the store is open in WAL mode"
+        (tmp_path / "copy").mkdir()
+        shutil.copy(tmp_path / "s.db", tmp_path / "copy" / "s.db")  # the main file only
+    with Store(tmp_path / "copy" / "s.db", readonly=True) as cp:
+        assert len(cp) == 5 and len(cp.batches()) == 2 and cp.integrity_check() == "ok"
+
+
 def test_export_parquet_and_csv(tmp_path):
     import csv
 

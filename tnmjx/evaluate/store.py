@@ -17,7 +17,12 @@ Every batch is written in one transaction (``BEGIN IMMEDIATE`` ... ``COMMIT``):
 a crash leaves whole batches or nothing.  ``synchronous = NORMAL`` (the
 default) makes a committed batch survive the writing process being killed,
 and the file consistent after a power loss, which may lose the last commits
-(``synchronous="FULL"`` keeps those too, at one fsync per batch).  Only one
+(``synchronous="FULL"`` keeps those too, at one fsync per batch).  After
+every batch the write-ahead log is copied into the main file (a passive WAL
+checkpoint), so the ``.db`` file on its own holds every committed batch even
+when its ``-wal`` side file is lost: a copy of the file alone, taken between
+batches, or a machine taken away before the run closed the store (SQLite's
+automatic checkpoint waits for 1,000 pages, hundreds of missions).  Only one
 process (the coordinator) writes; readers may open the file at any time.
 SQLite stores NaN as NULL; reads turn NULL back into NaN.
 """
@@ -230,6 +235,9 @@ class Store:
         except BaseException:
             conn.execute("ROLLBACK")
             raise
+        if self.path != MEMORY:
+            # PASSIVE: copies what no reader still needs and never waits for one (module doc)
+            conn.execute("PRAGMA wal_checkpoint(PASSIVE)")
         return batch_id
 
     # -- reading ---------------------------------------------------------------
