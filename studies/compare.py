@@ -329,9 +329,18 @@ def _pace(res: dict, sc) -> str:
     per_iter_h = 2 * sc.pop / rate / 60.0
     most_h = sum(left) * sc.pop / rate / 60.0
     held = res.get("store_missions")
-    beyond = (f"The evaluation store holds {held} missions, {held - res['n_dataset']} beyond the data set's "
-              f"{res['n_dataset']} (the comparison's so far, a part-finished iteration's included). "
-              if held is not None else "")
+    beyond = ""
+    if held is not None:
+        extra = held - res["n_dataset"]
+        beyond = (f"The evaluation store holds {held} missions, {extra} beyond the data set's {res['n_dataset']} "
+                  "(the comparison's so far, a part-finished iteration's included). ")
+        # the runs' evaluations, the shared initial population counted once (a design visited twice is rare)
+        n_evals = [r["n_evals"] for r in res.get("runs", {}).values()]
+        evaluated = sum(n_evals) - sc.pop * (len(n_evals) - 1)
+        if n_evals and extra < evaluated:
+            beyond += (f"That is fewer than the {evaluated} the runs have evaluated: missions simulated but not "
+                       "kept in the store (a machine taken away before its store was saved) are not simulated "
+                       "again, as each run goes on from its checkpoint; only a design visited again is. ")
     return beyond + (f"The latest run of the store simulated {tp['last_missions']} missions in "
             f"{tp['last_running_s'] / 60:.1f} min ({rate:.2f} missions a minute). At that rate one iteration of "
             f"both runs ({2 * sc.pop} missions) takes about {per_iter_h:.1f} h, and the iterations left before "

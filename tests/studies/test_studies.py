@@ -258,6 +258,28 @@ def test_compare_resumed_after_budget_equals_uninterrupted(pipeline, tmp_path):
     assert both_cut >= 1  # some cut stopped both runs part-way
 
 
+def test_compare_report_says_when_its_store_holds_fewer_missions_than_the_runs_evaluated(pipeline, tmp_path):
+    """A store whose latest writes were lost (its -wal side file gone with a machine) while the checkpoints
+    were kept: the runs go on from the checkpoints, and the report says the store is short of their missions."""
+    src, _ = pipeline
+    ws = _ready_to_compare(src, tmp_path)
+    n_dataset = SCALES["smoke"].survey_subgraphs * SCALES["smoke"].survey_nodes
+    for k in range(2, 30):  # a budget that stops the runs after the integer-coded run's first iteration
+        res = studies.module("compare").run(ws, StopAfter(k))
+        if res["runs"] and not res["complete"]:
+            break
+    assert res["runs"] and not res["complete"], res["progress"]
+    path = ws.study_dir("compare") / "results.json"
+    evaluated = sum(r["n_evals"] for r in res["runs"].values()) - ws.scale.pop * (len(res["runs"]) - 1)
+    assert res["store_missions"] - n_dataset >= evaluated  # the store holds every mission the runs evaluated
+    assert "fewer than the" not in (ws.study_dir("compare") / "report.md").read_text()
+    path.write_text(json.dumps({**read_json(path), "store_missions": n_dataset + 1}))
+    studies.module("compare").report(ws)
+    report = (ws.study_dir("compare") / "report.md").read_text()
+    assert f"holds {n_dataset + 1} missions, 1 beyond the data set's {n_dataset}" in report
+    assert f"That is fewer than the {evaluated} the runs have evaluated" in report
+
+
 def test_prerequisites_and_bad_input_are_named(tmp_path):
     ws = _ws(tmp_path)
     with pytest.raises(DesignError, match="survey"):
