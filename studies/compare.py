@@ -153,6 +153,25 @@ def _initial_stored(ws: Workspace, problem, evaluator) -> dict:
     return {"stored": len(evaluator.store.get(keys)), "missions": len(keys)}
 
 
+def _at_checkpoint(ws: Workspace, run: str, problem, evaluator, before: dict | None) -> dict | None:
+    """The record of ``run`` at its checkpoint, for a run this turn did not take past it (the budget stopped
+    it inside its next iteration, or before its turn): the record ``before`` (the last ``results.json``) when
+    it describes the same iteration, else :func:`_record`'s (a store lookup; ``None`` when that would need a
+    simulation the spent budget refuses)."""
+    from tnmjx.optimize import resume
+
+    result = resume(checkpoint_path(ws, run), problem, max_iter=ws.scale.max_iter, progress=False,
+                    stop=lambda: True)
+    if result.n_iter == 0:
+        return None
+    if before and before.get("n_iter") == result.n_iter and before.get("f") == float(result.f):
+        return before
+    try:
+        return _record(result, evaluator)
+    except BudgetExhausted:
+        return None
+
+
 def _record(result, evaluator) -> dict:
     from tnmjx.optimize.encodings import designs_of
 
@@ -184,6 +203,9 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     survey = read_json(Path(ws.results) / "survey" / sc.name / "results.json")
     n_dataset = survey["n_subgraphs"] * survey["n_nodes"]
     runs: dict[str, dict] = {}
+    last = ws.study_dir(NAME) / "results.json"
+    last = read_json(last) if last.is_file() else {}
+    before = last.get("runs", {}) if last.get("beta") == beta else {}
     ev = ws.evaluator(budget, beta=beta)
     pending = list(RUNS)
     try:
@@ -208,12 +230,15 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
                     break
                 if result.n_iter == 0:
                     continue
-                runs[name] = _record(result, ev)
-                if name == "gnn":
-                    runs[name]["n_evals_with_dataset"] = runs[name]["n_evals"] + n_dataset
+                runs[name] = _with_dataset(name, _record(result, ev), n_dataset)
                 if runs[name]["done"]:
                     pending.remove(name)
                 write_unreported(ws, NAME, _result(ws, runs, beta, beta_source, n_dataset), started)
+        for name in RUNS:  # a run stopped before its checkpoint moved on reports where the checkpoint stands
+            if name not in runs and checkpoint_path(ws, name).is_file():
+                rec = _at_checkpoint(ws, name, problems[name], ev, before.get(name))
+                if rec is not None:
+                    runs[name] = _with_dataset(name, rec, n_dataset)
         initial = {n: _initial_stored(ws, problems[n], ev) for n in RUNS
                    if n not in runs and not checkpoint_path(ws, n).is_file()}
         throughput = store_throughput(ev.store.batches())
@@ -222,6 +247,11 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
         ev.close()
     res = _result(ws, runs, beta, beta_source, n_dataset, initial)
     return finish(ws, sys.modules[__name__], {**res, "throughput": throughput, "store_missions": n_stored}, started)
+
+
+def _with_dataset(run: str, rec: dict, n_dataset: int) -> dict:
+    """The GNN-aided run's record gains the second evaluation total, with the data set's missions."""
+    return {**rec, "n_evals_with_dataset": rec["n_evals"] + n_dataset} if run == "gnn" else rec
 
 
 def _result(ws: Workspace, runs: dict, beta: float, beta_source: str, n_dataset: int,

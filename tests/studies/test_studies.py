@@ -258,6 +258,35 @@ def test_compare_resumed_after_budget_equals_uninterrupted(pipeline, tmp_path):
     assert both_cut >= 1  # some cut stopped both runs part-way
 
 
+def test_compare_stopped_before_its_checkpoints_move_on_still_reports_where_they_stand(pipeline, tmp_path):
+    """A run of the comparison that finishes no iteration (the budget spent inside the next one, or at once)
+    reports both runs at their checkpoints, as the run before it did, not as 'stopped inside an iteration'."""
+    import shutil
+
+    src, _ = pipeline
+    ws = _ready_to_compare(src, tmp_path / "cut")
+    for k in range(2, 30):  # both runs past their first iteration, not finished
+        cut = studies.module("compare").run(ws, StopAfter(k))
+        if {"integer", "gnn"} <= set(cut["runs"]) and not cut["complete"]:
+            break
+    assert {"integer", "gnn"} <= set(cut["runs"]) and not cut["complete"], cut["progress"]
+    at = {n: (r["n_iter"], r["f"], r["n_evals"]) for n, r in cut["runs"].items()}
+    checked = 0
+    for j in range(0, 12):
+        wj = _ws(tmp_path / f"again{j}")
+        shutil.copytree(ws.results, wj.results)
+        res = studies.module("compare").run(wj, StopAfter(j))
+        if any(r["n_iter"] > at[n][0] for n, r in res["runs"].items()):
+            continue  # this budget let a run finish an iteration
+        checked += 1  # the budget stopped the comparison before a run's turn or inside its next iteration
+        assert {n: (r["n_iter"], r["f"], r["n_evals"]) for n, r in res["runs"].items()} == at, j
+        assert "stopped inside an iteration" not in res["progress"]
+        assert res["runs"]["gnn"]["n_evals_with_dataset"] == at["gnn"][2] + res["n_dataset"]
+        report = (wj.study_dir("compare") / "report.md").read_text()
+        assert "| integer-coded MDPSO |" in report and "| GNN-aided MDPSO |" in report
+    assert checked >= 2, checked  # StopAfter(0), spent at once, and at least one later stop
+
+
 def test_compare_report_says_when_its_store_holds_fewer_missions_than_the_runs_evaluated(pipeline, tmp_path):
     """A store whose latest writes were lost (its -wal side file gone with a machine) while the checkpoints
     were kept: the runs go on from the checkpoints, and the report says the store is short of their missions."""
