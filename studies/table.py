@@ -38,6 +38,28 @@ def _better(a: dict, b: dict) -> bool:
     return (a["v"], a["f"]) < (b["v"], b["f"])
 
 
+def _baseline_scored(base: dict, evaluator) -> dict:
+    """The baseline's objective and violation with the evaluator's beta, from the baseline study's mission
+    (a recorded trajectory changes no outcome: test_table_scores_the_baseline_as_the_store_would), so the
+    table does not simulate it again; through the store when that record lacks a field."""
+    from tnmjx.design import Design
+    from tnmjx.evaluate import objective
+    from tnmjx.evaluate.objective import violation
+
+    o = base.get("outcome", {})
+    names = ("fuel", "cqi", "n_locked", "success", "failure")
+    if all(k in o for k in names):
+        oc = evaluator.config.objective
+        f = objective([o["fuel"]], [o["cqi"]], [o["n_locked"]], [o["success"]], oc)[0]
+        v = violation([o["cqi"]], [o["n_locked"]], oc)[0]
+        return {"f": float(f), "v": float(v), "outcome": {k: o[k] for k in names}}
+    evaluator([Design.from_dict(base["design"])])
+    r = evaluator.last
+    return {"f": float(r.objective[0]), "v": float(r.violation[0]),
+            "outcome": {"fuel": float(r.fuel[0]), "cqi": float(r.cqi[0]), "n_locked": int(r.n_locked[0]),
+                        "success": bool(r.success[0]), "failure": str(r.failure[0])}}
+
+
 def run(ws: Workspace, budget: Budget | None = None) -> dict:
     from studies.compare import LABELS, RUNS
     from tnmjx.design import Design
@@ -64,14 +86,7 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
                              "outcome": {"fuel": float(o.fuel[0]), "cqi": float(o.cqi[0]),
                                          "n_locked": int(o.n_locked[0]), "success": bool(o.success[0]),
                                          "failure": str(o.failure[0])}}
-        # the baseline scored with the same beta, through the store
-        bd = Design.from_dict(base["design"])
-        ev([bd])
-        o = ev.last
-        columns["baseline"].update(f=float(o.objective[0]), v=float(o.violation[0]),
-                                   outcome={"fuel": float(o.fuel[0]), "cqi": float(o.cqi[0]),
-                                            "n_locked": int(o.n_locked[0]), "success": bool(o.success[0]),
-                                            "failure": str(o.failure[0])})
+        columns["baseline"].update(_baseline_scored(base, ev))
     finally:
         ev.close()
     best = min(RUNS, key=lambda n: (columns[n]["v"], columns[n]["f"]))

@@ -207,6 +207,28 @@ def test_table_and_renders(pipeline):
             assert img.std() > 10.0, f  # not a blank frame
 
 
+def test_table_scores_the_baseline_as_the_store_would(pipeline, tmp_path):
+    """The table takes the baseline's outcome from the baseline study's recorded mission instead of simulating
+    it again: the evaluator, simulating it afresh into an empty store, gives the same bits."""
+    from tnmjx import baseline
+
+    tmp, _ = pipeline
+    ws = _ws(tmp)
+    col = read_json(ws.study_dir("table") / "results.json")["columns"]["baseline"]
+    beta, _ = ws.beta()
+    fresh = Workspace(ws.scale, tmp_path / "results", tmp_path / "renders", progress=False)
+    ev = fresh.evaluator(beta=beta)
+    try:
+        ev([baseline()])
+        r = ev.last
+        assert r.simulated == 1
+    finally:
+        ev.close()
+    assert (col["f"], col["v"]) == (float(r.objective[0]), float(r.violation[0]))
+    assert col["outcome"] == {"fuel": float(r.fuel[0]), "cqi": float(r.cqi[0]), "n_locked": int(r.n_locked[0]),
+                              "success": bool(r.success[0]), "failure": str(r.failure[0])}
+
+
 def test_budget_stops_cleanly_and_resumes_without_simulating_twice(tmp_path):
     ws = _ws(tmp_path)
     res = studies.module("survey").run(ws, Budget(minutes=1e-6))
