@@ -328,7 +328,7 @@ def report(ws: Workspace, started: float | None = None) -> Path:
             rows.append([LABELS[name], r["f"], r["feasible"], o["fuel"], o["cqi"], o["n_locked"],
                          r["best_row"]["combination"], r["n_iter"], r["stop_reason"], c.get("iteration_converged"),
                          c.get("evals_to_within_1e-4"), r["n_evals"], r.get("n_evals_with_dataset", r["n_evals"]),
-                         r["wall_s"] / 60])
+                         f"{r['wall_s'] / 60:.1f}"])  # minutes: 0.0 for a first iteration the store held
         rep.table(["optimizer", "best f_MU", "feasible", "fuel, kg", "I_CQI", "N_L", "combination", "iterations",
                    "stopped by", "iteration of convergence", "evaluations to within 1e-4", "evaluations",
                    "evaluations incl. data set", "wall, min"], rows)
