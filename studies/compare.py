@@ -154,10 +154,11 @@ def _initial_stored(ws: Workspace, problem, evaluator) -> dict:
 
 
 def _at_checkpoint(ws: Workspace, run: str, problem, evaluator, before: dict | None) -> dict | None:
-    """The record of ``run`` at its checkpoint, for a run this turn did not take past it (the budget stopped
-    it inside its next iteration, or before its turn): the record ``before`` (the last ``results.json``) when
-    it describes the same iteration, else :func:`_record`'s (a store lookup; ``None`` when that would need a
-    simulation the spent budget refuses)."""
+    """The record of ``run`` at its checkpoint, evaluating nothing new: what the results say of a run until
+    its turn moves it on (a comparison the budget stops inside the next iteration, or before a turn, still
+    reports both runs): the record ``before`` (the last ``results.json``) when it describes the same
+    iteration, else :func:`_record`'s (a store lookup; ``None`` when the best design is not stored and the
+    spent budget refuses to simulate it)."""
     from tnmjx.optimize import resume
 
     result = resume(checkpoint_path(ws, run), problem, max_iter=ws.scale.max_iter, progress=False,
@@ -213,6 +214,10 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
         for name in RUNS:
             _fresh_checkpoint(ws, name, beta)
             problems[name] = _problem(ws, name, ev)
+            if checkpoint_path(ws, name).is_file():  # where it stands, until its turn moves it on
+                rec = _at_checkpoint(ws, name, problems[name], ev, before.get(name))
+                if rec is not None:
+                    runs[name] = _with_dataset(name, rec, n_dataset)
         # The runs advance in turn, one iteration each, so a comparison the budget cuts short
         # compares the two at (nearly) the same iteration instead of one finished run and one
         # not started.  Each run's iterations depend only on its own checkpoint, so the turns
@@ -234,11 +239,6 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
                 if runs[name]["done"]:
                     pending.remove(name)
                 write_unreported(ws, NAME, _result(ws, runs, beta, beta_source, n_dataset), started)
-        for name in RUNS:  # a run stopped before its checkpoint moved on reports where the checkpoint stands
-            if name not in runs and checkpoint_path(ws, name).is_file():
-                rec = _at_checkpoint(ws, name, problems[name], ev, before.get(name))
-                if rec is not None:
-                    runs[name] = _with_dataset(name, rec, n_dataset)
         initial = {n: _initial_stored(ws, problems[n], ev) for n in RUNS
                    if n not in runs and not checkpoint_path(ws, n).is_file()}
         throughput = store_throughput(ev.store.batches())
