@@ -105,6 +105,12 @@ SCALES: dict[str, Scale] = {
 }
 
 
+#: Missions per batch on several workers.  The GNN-aided run's particles share few shapes: at the paper
+#: scale one batch of 32 missions of one shape and step count took 1,321.6 s on one worker while the other
+#: was idle, and a 30-min budget stop waited for it, ending at about 47 min.  Four missions are 1-5 min.
+DISTRIBUTED_BATCH = 4
+
+
 def get_scale(name: str) -> Scale:
     if name not in SCALES:
         raise DesignError("scale", f"unknown scale {name!r}", ", ".join(SCALES))
@@ -194,11 +200,18 @@ class Workspace:
         return self.state_dir / "store.db"
 
     def evaluator(self, budget: Budget | None = None, beta: float | None = None):
-        """A :class:`tnmjx.evaluate.CaptureEvaluator` on this scale's store (close it after use)."""
+        """A :class:`tnmjx.evaluate.CaptureEvaluator` on this scale's store (close it after use).
+
+        With several workers (or a cluster) a batch holds at most :data:`DISTRIBUTED_BATCH` missions: a
+        single-threaded worker simulates a batch mission by mission, so a larger one gains nothing, holds one
+        worker while the others wait, and makes a budget stop wait for it (see the constant).
+        """
         from tnmjx.evaluate import BETA_DEFAULT, CaptureEvaluator, EvaluateConfig
 
+        spread = self.workers > 1 or self.scheduler is not None
         config = EvaluateConfig(sim=self.scale.sim_config(), beta=BETA_DEFAULT if beta is None else beta,
-                                workers=self.workers, scheduler=self.scheduler, progress=self.progress)
+                                workers=self.workers, scheduler=self.scheduler, progress=self.progress,
+                                **({"max_batch": DISTRIBUTED_BATCH} if spread else {}))
         return CaptureEvaluator(config=config, store=self.store_path, stop=budget)
 
     def beta(self) -> tuple[float, str]:

@@ -229,6 +229,27 @@ def test_table_scores_the_baseline_as_the_store_would(pipeline, tmp_path):
                               "success": bool(r.success[0]), "failure": str(r.failure[0])}
 
 
+def test_a_workspace_on_several_workers_cuts_one_shape_into_small_batches(tmp_path):
+    """Many particles of one shape and step count spread over the workers instead of holding one of them."""
+    from studies.common import DISTRIBUTED_BATCH
+    from tnmjx import baseline
+    from tnmjx.design import reference_scenario
+    from tnmjx.evaluate.evaluator import ShapeModelCache, plan_batches
+
+    designs = [baseline().replace(dx_1=baseline()["dx_1"] + 1e-3 * i) for i in range(10)]  # one shape and step
+    sizes = {}
+    for workers in (1, 2):
+        ws = Workspace(SCALES["smoke"], tmp_path / f"r{workers}", tmp_path / "x", workers, progress=False)
+        ev = ws.evaluator()
+        try:
+            batches = plan_batches(designs, reference_scenario(), ev.config, ShapeModelCache())
+        finally:
+            ev.close()
+        sizes[workers] = [len(b.items) for b in batches]
+    assert sizes[1] == [8, 2]  # one process: the C engine on every core, large batches
+    assert max(sizes[2]) == DISTRIBUTED_BATCH and sum(sizes[2]) == 10 and len(sizes[2]) >= 3
+
+
 def test_budget_stops_cleanly_and_resumes_without_simulating_twice(tmp_path):
     ws = _ws(tmp_path)
     res = studies.module("survey").run(ws, Budget(minutes=1e-6))
