@@ -222,23 +222,22 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
         # compares the two at (nearly) the same iteration instead of one finished run and one
         # not started.  Each run's iterations depend only on its own checkpoint, so the turns
         # change no result (test_compare_resumed_after_budget_equals_uninterrupted).
-        stopped = False  # by the budget, between two turns or inside an iteration
-        while pending and not stopped:
-            for name in list(pending):
-                if budget():
-                    stopped = True
-                    break
-                try:
-                    result = _optimize(ws, name, problems[name], _one_iteration(budget))
-                except BudgetExhausted:
-                    stopped = True
-                    break
-                if result.n_iter == 0:
-                    continue
-                runs[name] = _with_dataset(name, _record(result, ev), n_dataset)
-                if runs[name]["done"]:
-                    pending.remove(name)
-                write_unreported(ws, NAME, _result(ws, runs, beta, beta_source, n_dataset), started)
+        # The turn goes to the run with fewer iterations (the integer-coded one on a tie), so a comparison
+        # stopped inside the GNN-aided run's turn resumes that turn instead of giving the other run one more.
+        while pending:
+            name = min(pending, key=lambda n: (runs.get(n, {}).get("n_iter", 0), RUNS.index(n)))
+            if budget():
+                break
+            try:
+                result = _optimize(ws, name, problems[name], _one_iteration(budget))
+            except BudgetExhausted:
+                break
+            if result.n_iter == 0:  # the budget was spent before its first iteration
+                break
+            runs[name] = _with_dataset(name, _record(result, ev), n_dataset)
+            if runs[name]["done"]:
+                pending.remove(name)
+            write_unreported(ws, NAME, _result(ws, runs, beta, beta_source, n_dataset), started)
         initial = {n: _initial_stored(ws, problems[n], ev) for n in RUNS
                    if n not in runs and not checkpoint_path(ws, n).is_file()}
         throughput = store_throughput(ev.store.batches())

@@ -330,6 +330,36 @@ def test_compare_stopped_before_its_checkpoints_move_on_still_reports_where_they
     assert checked >= 2, checked  # StopAfter(0), spent at once, and at least one later stop
 
 
+def test_compare_gives_the_turn_to_the_run_behind(pipeline, tmp_path):
+    """With the integer-coded run two iterations ahead (a comparison stopped inside the GNN-aided run's turn,
+    then resumed with the turns starting again from the integer-coded run, used to widen the gap), the
+    GNN-aided run takes the next turns until the two are level; finished, both equal an uninterrupted run."""
+    src, _ = pipeline
+    base = _ready_to_compare(src, tmp_path)
+    ws = Workspace(dataclasses_replace(SCALES["smoke"], max_iter=4), base.results, base.renders, progress=False)
+    cmp = studies.module("compare")
+    beta, _ = ws.beta()
+    ev = ws.evaluator(beta=beta)
+    try:
+        cmp._fresh_checkpoint(ws, "integer", beta)
+        problem = cmp._problem(ws, "integer", ev)
+        for _ in range(2):
+            cmp._optimize(ws, "integer", problem, cmp._one_iteration(Budget()))
+    finally:
+        ev.close()
+    seen = []
+    for k in range(1, 40):
+        res = cmp.run(ws, StopAfter(k))
+        iters = (res["runs"].get("integer", {}).get("n_iter", 0), res["runs"].get("gnn", {}).get("n_iter", 0))
+        if not seen or iters != seen[-1]:
+            seen.append(iters)
+        if res["complete"]:
+            break
+    assert seen[0][0] == 2, seen
+    assert all(i == 2 for i, g in seen if g < 2), seen  # no integer-coded turn until the GNN-aided run is level
+    assert res["complete"] and seen[-1] == (4, 4), seen
+
+
 def test_compare_report_says_when_its_store_holds_fewer_missions_than_the_runs_evaluated(pipeline, tmp_path):
     """A store whose latest writes were lost (its -wal side file gone with a machine) while the checkpoints
     were kept: the runs go on from the checkpoints, and the report says the store is short of their missions."""
