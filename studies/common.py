@@ -208,10 +208,10 @@ class Workspace:
         """
         from tnmjx.evaluate import BETA_DEFAULT, CaptureEvaluator, EvaluateConfig
 
-        spread = self.workers > 1 or self.scheduler is not None
         config = EvaluateConfig(sim=self.scale.sim_config(), beta=BETA_DEFAULT if beta is None else beta,
-                                workers=self.workers, scheduler=self.scheduler, progress=self.progress,
-                                **({"max_batch": DISTRIBUTED_BATCH} if spread else {}))
+                                workers=self.workers, scheduler=self.scheduler, progress=self.progress)
+        if config.distributed:
+            config = dataclasses.replace(config, max_batch=DISTRIBUTED_BATCH)
         return CaptureEvaluator(config=config, store=self.store_path, stop=budget)
 
     def beta(self) -> tuple[float, str]:

@@ -42,7 +42,6 @@ def _baseline_scored(base: dict, evaluator) -> dict:
     """The baseline's objective and violation with the evaluator's beta, from the baseline study's mission
     (a recorded trajectory changes no outcome: test_table_scores_the_baseline_as_the_store_would), so the
     table does not simulate it again; through the store when that record lacks a field."""
-    from tnmjx.design import Design
     from tnmjx.evaluate import objective
     from tnmjx.evaluate.objective import violation
 
@@ -53,7 +52,14 @@ def _baseline_scored(base: dict, evaluator) -> dict:
         f = objective([o["fuel"]], [o["cqi"]], [o["n_locked"]], [o["success"]], oc)[0]
         v = violation([o["cqi"]], [o["n_locked"]], oc)[0]
         return {"f": float(f), "v": float(v), "outcome": {k: o[k] for k in names}}
-    evaluator([Design.from_dict(base["design"])])
+    return _scored(base["design"], evaluator)
+
+
+def _scored(design: dict, evaluator) -> dict:
+    """``design``'s objective, violation and outcome through the evaluator (a store lookup when stored)."""
+    from tnmjx.design import Design
+
+    evaluator([Design.from_dict(design)])
     r = evaluator.last
     return {"f": float(r.objective[0]), "v": float(r.violation[0]),
             "outcome": {"fuel": float(r.fuel[0]), "cqi": float(r.cqi[0]), "n_locked": int(r.n_locked[0]),
@@ -79,13 +85,8 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
             d, source = r["best_design"], f"{LABELS[name]} optimum"
             if name in refined and refined[name]["improved"]:
                 d, source = refined[name]["design"], f"{LABELS[name]} optimum after SQP"
-            ev([Design.from_dict(d)])  # stored already unless refined
-            o = ev.last
-            columns[name] = {"label": LABELS[name], "design": d, "source": source,
-                             "f": float(o.objective[0]), "v": float(o.violation[0]),
-                             "outcome": {"fuel": float(o.fuel[0]), "cqi": float(o.cqi[0]),
-                                         "n_locked": int(o.n_locked[0]), "success": bool(o.success[0]),
-                                         "failure": str(o.failure[0])}}
+            # stored already unless refined
+            columns[name] = {"label": LABELS[name], "design": d, "source": source, **_scored(d, ev)}
         columns["baseline"].update(_baseline_scored(base, ev))
     finally:
         ev.close()
