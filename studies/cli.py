@@ -21,7 +21,8 @@ def summary(title: str, results: list[dict], ws, *, reports: bool = True, stoppe
         if reports:
             lines.append(f"  {'':<9} report: {ws.study_dir(res['name']) / 'report.md'}")
     if stopped and results and not results[-1].get("complete"):
-        lines.append("  stopped by the budget; run the same command again to resume")
+        again = "stopped by the budget; run the same command again to resume"
+        lines.append("  " + (results[-1].get("resume") or again))
     return "\n".join(lines)
 
 

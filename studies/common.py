@@ -320,16 +320,17 @@ class Report:
 
         From ``res``: ``complete`` and ``progress``; ``wall_s``: without ``started``, the wall time of the
         run that wrote the results (if known); ``stopped``: why an incomplete run ended, if not its
-        wall-clock budget (a report written again from the store after a stopped run).
+        wall-clock budget (a report written again from the store after a stopped run); ``resume``: how to
+        go on, where not by running the study again.
         """
         wall_s = res.get("wall_s")
         if res["complete"]:
             self.para(f"**Status: complete** ({res['progress']}).")
         else:
             why = res.get("stopped") or "The wall-clock budget ran out"
-            self.para(f"**Status: incomplete** -- {res['progress']}. {why}; run "
-                      f"`tnmjx study {self.study} --scale {self.ws.scale.name}` again to resume "
-                      "(nothing finished is simulated twice).")
+            then = res.get("resume") or (f"run `tnmjx study {self.study} --scale {self.ws.scale.name}` again to "
+                                         "resume (nothing finished is simulated twice)")
+            self.para(f"**Status: incomplete** -- {res['progress']}. {why}; {then}.")
         if started is not None:
             self.para(f"Wall time of this run: {(time.monotonic() - started) / 60:.1f} min.")
         elif wall_s is not None:

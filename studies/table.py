@@ -5,7 +5,9 @@ design and of the optima of the integer-coded and the GNN-aided MDPSO (the
 SQP-refined ones where the refinement study has run and improved them), the
 fuel ratio optimized / baseline, and the best optimum's capture rendered like
 the baseline's (key frames and an mp4).  The report closes with what differs
-from what the study describes.
+from what the study describes.  On a comparison that has not finished (at
+paper scale it runs for days) the table is provisional: the best designs so
+far, marked incomplete, written again by a later run.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from studies.common import (
     design_row,
     finish,
     fmt,
+    load_results,
     main_for,
     pyplot,
     read_json,
@@ -66,6 +69,25 @@ def _scored(design: dict, evaluator) -> dict:
                         "success": bool(r.success[0]), "failure": str(r.failure[0])}}
 
 
+def _comparison(ws: Workspace) -> dict:
+    """The comparison's results: finished, or unfinished with a best design of each run so far (a
+    provisional table, its renders included, for a comparison that runs for days).
+
+    Raises:
+        DesignError: the comparison has not run, or a run has not finished its first iteration.
+    """
+    from studies.compare import LABELS, RUNS
+    from tnmjx.errors import DesignError
+
+    res = load_results(ws, "compare")
+    waiting = [LABELS[n] for n in RUNS if "best_design" not in res.get("runs", {}).get(n, {})]
+    if not res.get("complete") and waiting:
+        raise DesignError("study", f"the 'compare' study at scale {ws.scale.name!r} has no best design of "
+                          f"{' and '.join(waiting)} yet ({res.get('progress', 'incomplete')})",
+                          f"rerun `tnmjx study compare --scale {ws.scale.name}` to resume it")
+    return res
+
+
 def run(ws: Workspace, budget: Budget | None = None) -> dict:
     from studies.compare import LABELS, RUNS
     from tnmjx.design import Design
@@ -73,7 +95,7 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     budget = Budget() if budget is None else budget
     started = time.monotonic()
     base = require_complete(ws, "baseline")
-    cmp_res = require_complete(ws, "compare")
+    cmp_res = _comparison(ws)
     ref_path = Path(ws.results) / "refine" / ws.scale.name / "results.json"
     refined = read_json(ref_path).get("runs", {}) if ref_path.is_file() else {}
     beta, _ = ws.beta()
@@ -95,12 +117,18 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     fuel0 = columns["baseline"]["outcome"]["fuel"]
     for name in RUNS:
         columns[name]["fuel_ratio"] = columns[name]["outcome"]["fuel"] / fuel0 if fuel0 > 0 else None
-    res = {"name": NAME, "scale": ws.scale.name, "complete": True, "progress": "table and renders written",
+    res = {"name": NAME, "scale": ws.scale.name, "complete": bool(cmp_res["complete"]),
+           "progress": "table and renders written" if cmp_res["complete"] else
+           f"a provisional table and renders of the best designs so far ({cmp_res.get('progress', '')})",
            "columns": columns, "best": best, "optimum_capture": shot, "baseline_renders": base["renders"],
            "compare": {n: {k: cmp_res["runs"][n].get(k) for k in ("n_iter", "n_evals", "stop_reason", "convergence",
                                                                  "n_evals_with_dataset", "wall_s")}
                        for n in RUNS},
            "compare_complete": cmp_res["complete"]}
+    if not cmp_res["complete"]:
+        res["stopped"] = "The optimizer comparison has not finished"
+        res["resume"] = (f"run `tnmjx study compare --scale {ws.scale.name}` to go on with it, then this study "
+                         "again for the final table")
     return finish(ws, sys.modules[__name__], res, started)
 
 
@@ -137,7 +165,9 @@ def report(ws: Workspace, started: float | None = None) -> Path:
     rep.status(res, started)
     rep.para(scale_note(ws.scale))
     if not res["compare_complete"]:
-        rep.para("The optimizer comparison has not finished: the optima below are the best designs found so far.")
+        at = ", ".join(f"{LABELS[n]} at iteration {res['compare'][n].get('n_iter')}" for n in RUNS)
+        rep.para(f"The optimizer comparison has not finished ({at}): the optima below are the best designs "
+                 "found so far, and the table, the fuel ratio and the renders will change as it goes on.")
     rows = {n: design_row(Design.from_dict(cols[n]["design"])) for n in names}
     header = ["variable"] + [cols[n]["label"] for n in names]
     table = []
@@ -178,7 +208,12 @@ def report(ws: Workspace, started: float | None = None) -> Path:
                      " of 12 at reference fidelity), so the fuel ratio compares a successful optimum with a "
                      "baseline that wraps the debris but does not close; the study counts its baseline as a capture.")
     conv = {n: (c[n].get("convergence") or {}) for n in RUNS}
-    if all(conv.values()):
+    if all(conv.values()) and not res["compare_complete"]:
+        notes.append(
+            "Convergence cannot be judged yet: the runs have not finished (integer-coded MDPSO at iteration "
+            f"{c['integer'].get('n_iter')}, GNN-aided MDPSO at {c['gnn'].get('n_iter')}); see the comparison's report "
+            "for their best objective so far against iterations and evaluations.")
+    elif all(conv.values()):
         notes.append(
             "Convergence: integer-coded MDPSO converged at iteration "
             f"{conv['integer'].get('iteration_converged')} and came within 1e-4 of its optimum after "

@@ -229,6 +229,48 @@ def test_table_scores_the_baseline_as_the_store_would(pipeline, tmp_path):
                               "success": bool(r.success[0]), "failure": str(r.failure[0])}
 
 
+def test_table_on_an_unfinished_comparison_is_provisional_and_says_so(pipeline, tmp_path, capsys):
+    """A comparison that runs for days gets a table and renders of its best designs so far, marked
+    incomplete and pointing at the comparison; one with a run short of its first iteration is refused,
+    naming that run; once the comparison has finished, the table is complete."""
+    import shutil
+
+    src, _ = pipeline
+    ws = _ready_to_compare(src, tmp_path)
+    shutil.copytree(_ws(src).study_dir("baseline"), ws.study_dir("baseline"), dirs_exist_ok=True)
+    table = studies.module("table")
+    cut = studies.module("compare").run(ws, StopAfter(1))  # the integer-coded run's first iteration only
+    assert not cut["complete"] and "gnn" not in cut["runs"], cut["progress"]
+    with pytest.raises(DesignError, match="GNN-aided MDPSO"):
+        table.run(ws, Budget())
+    assert not (ws.results / "table").exists()  # nothing written
+    for k in range(2, 30):
+        cut = studies.module("compare").run(ws, StopAfter(k))
+        if {"integer", "gnn"} <= set(cut["runs"]) and not cut["complete"]:
+            break
+    assert {"integer", "gnn"} <= set(cut["runs"]) and not cut["complete"], cut["progress"]
+    rc = tnmjx_main(["study", "table", "--scale", "smoke", "--results", str(ws.results), "--renders",
+                     str(ws.renders), "--quiet", "--workers", "1"])
+    assert rc == 0
+    assert "run `tnmjx study compare --scale smoke` to go on" in capsys.readouterr().out
+    res = read_json(ws.study_dir("table") / "results.json")
+    assert not res["complete"] and res["progress"].startswith("a provisional table")
+    for n in ("integer", "gnn"):  # the best designs so far, as the comparison reports them
+        assert res["columns"][n]["design"] == cut["runs"][n]["best_design"]
+        assert res["columns"][n]["f"] == pytest.approx(cut["runs"][n]["f"])
+    assert all(ws.result_file(f).is_file() for f in res["optimum_capture"]["renders"]["frames"])
+    report = (ws.study_dir("table") / "report.md").read_text()
+    assert "**Status: incomplete**" in report and "The optimizer comparison has not finished" in report
+    assert (f"integer-coded MDPSO at iteration {cut['runs']['integer']['n_iter']}, GNN-aided MDPSO at iteration "
+            f"{cut['runs']['gnn']['n_iter']}") in report
+    assert "Convergence cannot be judged yet" in report and "converged at iteration" not in report
+    assert "| table | smoke | incomplete | a provisional table" in (ws.results / "README.md").read_text()
+    assert studies.module("compare").run(ws, Budget())["complete"]
+    res = table.run(ws, Budget())
+    assert res["complete"] and res["progress"] == "table and renders written"
+    assert "has not finished" not in (ws.study_dir("table") / "report.md").read_text()
+
+
 def test_a_workspace_on_several_workers_cuts_one_shape_into_small_batches(tmp_path):
     """Many particles of one shape and step count spread over the workers instead of holding one of them."""
     from studies.common import DISTRIBUTED_BATCH
