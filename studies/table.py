@@ -203,6 +203,7 @@ def report(ws: Workspace, started: float | None = None) -> Path:
                  f"{rows[res['best']]['N_k']}, K_cls {rows[res['best']]['K_cls']}) and burns "
                  f"{fmt(b['outcome']['fuel'])} kg, {fmt(b.get('fuel_ratio'))} x the baseline's "
                  f"{fmt(cols['baseline']['outcome']['fuel'])} kg.")
+    notes.append(_optima_compared(rows, cols))
     if not cols["baseline"]["outcome"]["success"]:
         notes.append(f"The baseline itself is not a success in tnmjx (N_L = {cols['baseline']['outcome']['n_locked']}"
                      " of 12 at reference fidelity), so the fuel ratio compares a successful optimum with a "
@@ -230,6 +231,33 @@ def report(ws: Workspace, started: float | None = None) -> Path:
                  "soft contacts with a cylinder debris; the study's simulator and its contact model differ.")
     rep.bullets(notes)
     return rep.write()
+
+
+def _optima_compared(rows: dict, cols: dict) -> str:
+    """How far apart the two optima are: continuous variables (as a share of each one's range), the
+    combination's attributes, and the fuel."""
+    import numpy as np
+
+    from studies.compare import LABELS
+    from tnmjx.design import variables
+
+    span = variables.UPPER - variables.LOWER
+    gap = np.array([abs(rows["integer"][v.name] - rows["gnn"][v.name]) for v in variables.CONTINUOUS]) / span
+    worst = variables.CONTINUOUS[int(np.argmax(gap))].name
+    differ = [k for k in ("thruster", "material", "N_k", "K_cls") if rows["integer"][k] != rows["gnn"][k]]
+    f_int, f_gnn = cols["integer"]["outcome"]["fuel"], cols["gnn"]["outcome"]["fuel"]
+    fuel_gap = abs(f_int - f_gnn)
+    text = (f"The two optima's continuous variables differ by at most {100 * gap.max():.2g} % of a variable's range "
+            f"({worst}); their combinations ({rows['integer']['combination']} and {rows['gnn']['combination']}) "
+            + (f"differ in {', '.join(differ)}" if differ else "are the same")
+            + f"; their fuel by {fmt(fuel_gap, 3)} kg ({100 * fuel_gap / max(f_int, f_gnn):.2g} %).")
+    if gap.max() < 0.05:
+        text += (" Both runs start from one seeded population, and a particle at its own and the swarm's best "
+                 "moves by its momentum alone (MDPSO's pulls towards the bests vanish there, whatever the random "
+                 "draws), so both runs can carry the same particle of that population to nearly the same place; "
+                 f"the combination the {LABELS['gnn']} run's recommender picks then changes the fuel little, "
+                 "the continuous variables setting the MUs' reference paths.")
+    return text
 
 
 def main(argv: list[str] | None = None) -> int:

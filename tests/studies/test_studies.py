@@ -196,6 +196,7 @@ def test_table_and_renders(pipeline):
         assert cols[n]["fuel_ratio"] == pytest.approx(cols[n]["outcome"]["fuel"] / cols["baseline"]["outcome"]["fuel"])
     report = (ws.study_dir("table") / "report.md").read_text()
     assert "Where tnmjx differs from the study" in report and "fuel ratio" in report
+    assert "The two optima's continuous variables differ by at most" in report
     from PIL import Image
 
     for shot in (res["baseline_renders"], res["optimum_capture"]["renders"]):
@@ -205,6 +206,23 @@ def test_table_and_renders(pipeline):
             img = np.asarray(Image.open(ws.result_file(f)).convert("RGB"), dtype=float)
             assert img.shape[:2] == (ws.scale.height, ws.scale.width)
             assert img.std() > 10.0, f  # not a blank frame
+
+
+def test_table_says_how_far_apart_the_two_optima_are():
+    from studies.common import design_row
+    from studies.table import _optima_compared
+    from tnmjx import baseline
+    from tnmjx.design import variables
+
+    a = baseline()
+    near = a.replace(dx_1=a["dx_1"] + 0.01 * (variables.UPPER[0] - variables.LOWER[0]))
+    far = a.replace(dx_1=variables.UPPER[0])
+    cols = {"integer": {"outcome": {"fuel": 0.02}}, "gnn": {"outcome": {"fuel": 0.019}}}
+    text = _optima_compared({"integer": design_row(a), "gnn": design_row(near)}, cols)
+    assert "differ by at most 1 % of a variable's range (dx_1)" in text and "are the same" in text
+    assert "their fuel by 0.001 kg (5 %)" in text and "momentum alone" in text
+    text = _optima_compared({"integer": design_row(a), "gnn": design_row(far)}, cols)
+    assert "momentum" not in text
 
 
 def test_table_scores_the_baseline_as_the_store_would(pipeline, tmp_path):
