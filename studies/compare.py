@@ -335,6 +335,12 @@ def report(ws: Workspace, started: float | None = None) -> Path:
             at = ", ".join(f"{LABELS[n]} at iteration {runs[n]['n_iter']}" for n in RUNS if n in runs)
             rep.para(f"The runs take turns, one iteration each, and are not finished: so far {at} (of at most "
                      f"{sc.max_iter}). Every figure above is the best so far and will change as they go on.")
+            table = Path(ws.results) / "table" / sc.name / "results.json"
+            if table.is_file():
+                seen = read_json(table).get("compare", {})
+                at = ", ".join(f"{LABELS[n]} at iteration {seen[n].get('n_iter')}" for n in RUNS if n in seen)
+                rep.para(f"`tnmjx study table --scale {sc.name}` puts the best designs so far beside the baseline, "
+                         f"with renders: [its latest table](../../table/{sc.name}/report.md) is of {at}.")
         if sc.name != "paper":
             rep.para(f"At the `{sc.name}` scale the runs are a few iterations of a tiny swarm: the table shows "
                      "that the comparison runs end to end, not which optimizer is better.")

@@ -283,6 +283,10 @@ def test_table_on_an_unfinished_comparison_is_provisional_and_says_so(pipeline, 
             f"{cut['runs']['gnn']['n_iter']}") in report
     assert "Convergence cannot be judged yet" in report and "converged at iteration" not in report
     assert "| table | smoke | incomplete | a provisional table" in (ws.results / "README.md").read_text()
+    studies.module("compare").report(ws)  # the unfinished comparison's report points at the provisional table
+    link = "[its latest table](../../table/smoke/report.md) is of integer-coded MDPSO at iteration"
+    assert link in (ws.study_dir("compare") / "report.md").read_text()
+    assert (ws.study_dir("compare") / "../../table/smoke/report.md").is_file()
     assert studies.module("compare").run(ws, Budget())["complete"]
     res = table.run(ws, Budget())
     assert res["complete"] and res["progress"] == "table and renders written"
