@@ -534,12 +534,14 @@ def render(ws: Workspace, study: str, design, outcomes, name: str) -> dict:
         shutil.copyfile(p, dst)
         kept.append(str(dst.relative_to(ws.results)))
     # paths relative to the results and renders roots, so a results.json stays valid in another checkout
-    return {"frames": kept, "rendered": [_relative(p, ws.renders) for p in res.key_frames],
-            "video": None if res.video is None else _relative(res.video, ws.renders),
+    return {"frames": kept, "rendered": [relative_path(p, ws.renders) for p in res.key_frames],
+            "video": None if res.video is None else relative_path(res.video, ws.renders),
             "frame_times": [float(t) for t in res.key_times], "render_wall_s": float(res.render_seconds)}
 
 
-def _relative(path, root) -> str:
+def relative_path(path, root) -> str:
+    """``path`` relative to ``root`` where it lies inside it (results that name files stay valid in a clone
+    elsewhere), else absolute."""
     path, root = Path(path).resolve(), Path(root).resolve()
     return str(path.relative_to(root)) if path.is_relative_to(root) else str(path)
 

@@ -26,6 +26,7 @@ from studies.common import (
     main_for,
     pyplot,
     read_json,
+    relative_path,
     require_complete,
     save_figure,
     scale_note,
@@ -138,7 +139,7 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
         early = sc.patience > 0 and n_ep - tr.best_epoch >= sc.patience
         runs[lam] = {
             "lambda_cycle": lam, "epochs_run": n_ep, "best_epoch": tr.best_epoch, "best": tr.best,
-            "initial": tr.initial, "history": list(tr.history), "checkpoint": str(tr.checkpoint),
+            "initial": tr.initial, "history": list(tr.history), "checkpoint": relative_path(tr.checkpoint, ws.results),
             "seconds": float(sum(h["seconds"] for h in tr.history)),
             "stopped": "early stopping" if early else ("epoch budget" if n_ep >= sc.epochs else "wall-clock budget"),
             "done": bool(early or n_ep >= sc.epochs),

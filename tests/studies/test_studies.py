@@ -102,7 +102,9 @@ def test_training_table_covers_every_lambda(pipeline):
     res = read_json(ws.study_dir("training") / "results.json")
     assert sorted(float(k) for k in res["runs"]) == sorted(ws.scale.lambdas)
     for r in res["runs"].values():
-        assert 0.0 <= r["best"]["sign_acc"] <= 1.0 and Path(r["checkpoint"]).is_file()
+        # relative to the results folder, so a clone elsewhere reads the same results
+        assert 0.0 <= r["best"]["sign_acc"] <= 1.0 and not Path(r["checkpoint"]).is_absolute()
+        assert (ws.results / r["checkpoint"]).is_file()
     assert "lambda_cycle study" in (ws.study_dir("training") / "report.md").read_text()
     cf = res["context_free"]
     assert cf["chance"] == 0.5 and all(0.0 <= cf[k] <= 1.0 for k in ("combination_mean", "attribute_levels"))
