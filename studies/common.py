@@ -369,23 +369,27 @@ def store_throughput(batches: list[dict], gap_s: float = 600.0) -> dict:
 
     ``batches``: :meth:`tnmjx.evaluate.Store.batches` rows.  A batch started ``wall_time`` before
     its commit; one that started more than ``gap_s`` after the previous commit begins a new run
-    (a batch of long missions keeps its run going however long it takes).  Each run counts from its
-    first batch's start to its last commit (a batch without a wall time counts from its commit, and
-    its missions are left out).  Returns missions counted, running seconds and missions per minute
-    (``per_min`` None where no time was counted), ``gap_s``, and the same of the latest run (``last_*``:
-    a machine slower or faster than the earlier runs' shows there; runs started less than ``gap_s``
-    apart count as one).
+    (a batch of long missions keeps its run going however long it takes), and so does one that
+    started after the previous commit on a Dask worker the run has not used (``worker``: a
+    ``tcp://`` address; a local cluster's workers get new ports each time it starts, so two runs
+    a few minutes apart are told apart; a batch that overlaps the run's last one stays in it).
+    Each run counts from its first batch's start to its last commit (a batch without a wall time
+    counts from its commit, and its missions are left out).  Returns missions counted, running
+    seconds and missions per minute (``per_min`` None where no time was counted), ``gap_s``, and the
+    same of the latest run (``last_*``: a machine slower or faster than the earlier runs' shows there).
     """
-    rows = sorted((b["committed_at"], b["size"], b.get("wall_time") or 0.0)
+    rows = sorted((b["committed_at"], b["size"], b.get("wall_time") or 0.0, b.get("worker") or "")
                   for b in batches if b.get("committed_at") is not None)
-    spells: list[list[float]] = []  # [start, last commit, missions]
-    for committed, size, wall in rows:
+    spells: list[list] = []  # [start, last commit, missions, workers]
+    for committed, size, wall, worker in rows:
         start = committed - wall
-        if spells and start - spells[-1][1] <= gap_s:
+        new_worker = bool(spells) and worker.startswith("tcp://") and worker not in spells[-1][3]
+        if spells and start - spells[-1][1] <= gap_s and not (new_worker and start > spells[-1][1]):
             spells[-1][1] = committed
             spells[-1][2] += size
+            spells[-1][3].add(worker)
         else:
-            spells.append([start, committed, size if wall > 0 else 0])
+            spells.append([start, committed, size if wall > 0 else 0, {worker}])
     rate = lambda m, t: 60.0 * m / t if t > 0 else None  # noqa: E731
     missions = int(sum(sp[2] for sp in spells))
     running = float(sum(sp[1] - sp[0] for sp in spells))

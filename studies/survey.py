@@ -284,7 +284,8 @@ def report(ws: Workspace, started: float | None = None) -> Path:
             last = tp.get("last_per_min")
             if last and tp["last_running_s"] < tp["running_s"]:
                 gap = tp["gap_s"] / 60
-                text += (f" Its latest spell of running (runs less than {gap:.0f} min apart count as one) "
+                text += (f" Its latest run (told apart by its new Dask workers, or by a pause of more than "
+                         f"{gap:.0f} min) "
                          f"committed {last:.2f} a minute over {tp['last_running_s'] / 60:.0f} min "
                          f"({tp['last_missions']} missions): at that rate, {left / last / 60:.1f} h.")
             rep.para(text)

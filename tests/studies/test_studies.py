@@ -537,6 +537,17 @@ def test_store_throughput_counts_the_spells_of_running():
     assert (tp["missions"], tp["running_s"]) == (6, 120.0)
     assert store_throughput([{"committed_at": 5.0, "size": 2}])["per_min"] is None
     assert store_throughput([])["missions"] == 0
+    # two local clusters 5 min apart (within gap_s): the second run's workers are new addresses, so it is a
+    # run of its own; its second worker's first batch overlaps the first one's and stays in it
+    a, b, c, d = (f"tcp://127.0.0.1:{port}" for port in (40001, 40002, 40003, 40004))
+    rows = [(100.0, 4, 100.0, a), (130.0, 4, 130.0, b), (220.0, 4, 120.0, a),
+            (560.0, 4, 40.0, c), (600.0, 4, 90.0, d), (700.0, 4, 140.0, c)]
+    tp = store_throughput([{"committed_at": t, "size": n, "wall_time": w, "worker": k} for t, n, w, k in rows])
+    assert (tp["missions"], tp["running_s"]) == (24, 220.0 + 180.0)
+    assert (tp["last_missions"], tp["last_running_s"]) == (12, 180.0)
+    # one process's batches (its host name, the same in every run) fall back on the gap alone
+    tp = store_throughput([{"committed_at": t, "size": n, "wall_time": w, "worker": "host"} for t, n, w, _ in rows])
+    assert (tp["last_missions"], tp["last_running_s"]) == (24, 700.0)
 
 
 class InterruptAfter(StopAfter):
