@@ -51,10 +51,17 @@ from tnmjx.errors import BudgetExhausted
 NAME = "compare"
 RUNS = ("integer", "gnn")
 LABELS = {"integer": "integer-coded MDPSO", "gnn": "GNN-aided MDPSO"}
+
 #: SPEC section 9: evaluations to come within this of the final optimum, kg.
 CLOSE_KG = 1e-4
 #: SPEC section 9: convergence = best objective within this share of the history's range above its minimum.
 CONVERGED_SHARE = 0.005
+
+
+def iterations_at(runs: dict) -> str:
+    """Where the runs stand, e.g. "integer-coded MDPSO at iteration 3, GNN-aided MDPSO at iteration 3";
+    ``runs``: per-run records with ``n_iter`` (a run without one is left out)."""
+    return ", ".join(f"{LABELS[n]} at iteration {runs[n].get('n_iter')}" for n in RUNS if n in runs)
 
 
 def checkpoint_path(ws: Workspace, run: str) -> Path:
@@ -332,13 +339,12 @@ def report(ws: Workspace, started: float | None = None) -> Path:
                    "stopped by", "iteration of convergence", "evaluations to within 1e-4", "evaluations",
                    "evaluations incl. data set", "wall, min"], rows)
         if not res["complete"]:
-            at = ", ".join(f"{LABELS[n]} at iteration {runs[n]['n_iter']}" for n in RUNS if n in runs)
-            rep.para(f"The runs take turns, one iteration each, and are not finished: so far {at} (of at most "
-                     f"{sc.max_iter}). Every figure above is the best so far and will change as they go on.")
+            rep.para("The runs take turns, one iteration each, and are not finished: so far "
+                     f"{iterations_at(runs)} (of at most {sc.max_iter}). Every figure above is the best so far "
+                     "and will change as they go on.")
             table = Path(ws.results) / "table" / sc.name / "results.json"
             if table.is_file():
-                seen = read_json(table).get("compare", {})
-                at = ", ".join(f"{LABELS[n]} at iteration {seen[n].get('n_iter')}" for n in RUNS if n in seen)
+                at = iterations_at(read_json(table).get("compare", {}))
                 rep.para(f"`tnmjx study table --scale {sc.name}` puts the best designs so far beside the baseline, "
                          f"with renders: [its latest table](../../table/{sc.name}/report.md) is of {at}.")
         if sc.name != "paper":

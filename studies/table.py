@@ -155,7 +155,7 @@ def plot(ws: Workspace) -> list[Path]:
 
 
 def report(ws: Workspace, started: float | None = None) -> Path:
-    from studies.compare import LABELS, RUNS
+    from studies.compare import LABELS, RUNS, iterations_at
     from tnmjx.design import Design, variables
 
     res = read_json(ws.study_dir(NAME) / "results.json")
@@ -165,9 +165,9 @@ def report(ws: Workspace, started: float | None = None) -> Path:
     rep.status(res, started)
     rep.para(scale_note(ws.scale))
     if not res["compare_complete"]:
-        at = ", ".join(f"{LABELS[n]} at iteration {res['compare'][n].get('n_iter')}" for n in RUNS)
-        rep.para(f"The optimizer comparison has not finished ({at}): the optima below are the best designs "
-                 "found so far, and the table, the fuel ratio and the renders will change as it goes on.")
+        rep.para(f"The optimizer comparison has not finished ({iterations_at(res['compare'])}): the optima "
+                 "below are the best designs found so far, and the table, the fuel ratio and the renders will "
+                 "change as it goes on.")
     rows = {n: design_row(Design.from_dict(cols[n]["design"])) for n in names}
     header = ["variable"] + [cols[n]["label"] for n in names]
     table = []
