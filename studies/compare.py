@@ -255,6 +255,20 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     return finish(ws, sys.modules[__name__], {**res, "throughput": throughput, "store_missions": n_stored}, started)
 
 
+def refresh(ws: Workspace, res: dict) -> dict:
+    """``res`` brought up to date with the store, for ``--report-only``: an unfinished comparison's
+    missions in the store and its throughput are read again.  Its runs' records are what the last
+    finished iteration wrote; a run stopped by a signal (or a crash, or one still going) may have stored
+    missions since, which the store count and the rate then include.  A finished comparison's results
+    are kept as they are (a later study's missions would otherwise show in its rate)."""
+    from tnmjx.evaluate import Store
+
+    if res.get("complete") or not ws.store_path.is_file():
+        return res
+    with Store(ws.store_path, readonly=True) as st:
+        return {**res, "throughput": store_throughput(st.batches()), "store_missions": len(st)}
+
+
 def _with_dataset(run: str, rec: dict, n_dataset: int) -> dict:
     """The GNN-aided run's record gains the second evaluation total, with the data set's missions."""
     return {**rec, "n_evals_with_dataset": rec["n_evals"] + n_dataset} if run == "gnn" else rec

@@ -593,13 +593,22 @@ def test_report_only_writes_a_stopped_run_from_what_it_stored(pipeline, tmp_path
     with pytest.raises(KeyboardInterrupt):
         studies.module("compare").run(ws, InterruptAfter(6))
     assert not (ws.study_dir("compare") / "report.md").exists()
+    assert "store_missions" not in read_json(ws.study_dir("compare") / "results.json")  # written between turns
     (res,) = studies.rewrite("compare", ws)
     assert not res["complete"] and res["runs"]
     report = (ws.study_dir("compare") / "report.md").read_text()
     assert "Status: incomplete" in report and "did not write this report" in report
+    # the store count and the rate are read again from the store, the interrupted turn's missions included
+    with Store(ws.store_path) as st:
+        n_stored, n_batches = len(st), len(st.batches())
+    assert res["store_missions"] == n_stored and res["throughput"]["missions"] > 0
+    assert f"The evaluation store holds {n_stored} missions" in report
+    assert f"({res['throughput']['last_per_min']:.2f} missions a minute)" in report
     for name, r in res["runs"].items():
         assert f"{r['n_iter']} iterations" in res["progress"], name
     assert (ws.study_dir("compare") / "convergence.png").is_file()
+    with Store(ws.store_path) as st:  # nothing was simulated
+        assert (len(st), len(st.batches())) == (n_stored, n_batches)
 
 
 def test_report_only_rewrites_every_finished_study_from_its_results(pipeline, tmp_path):
