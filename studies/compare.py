@@ -306,18 +306,23 @@ def plot(ws: Workspace) -> list[Path]:
     if not runs:
         return []
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
-    colors = {"integer": "tab:blue", "gnn": "tab:orange"}
+    # a marker at every iteration's best, so the latest one (a zero-width step) shows as well; the
+    # integer-coded line is the wider one, under the other, so where the two runs agree (the shared
+    # initial population) both stay visible
+    style = {"integer": {"color": "tab:blue", "lw": 2.6, "marker": "o", "ms": 5, "zorder": 2},
+             "gnn": {"color": "tab:orange", "lw": 1.3, "marker": "s", "ms": 3, "zorder": 3}}
     for name, r in runs.items():
         h = r["history"]
         f = [e["best_f"] for e in h]
-        axes[0].step([e["iteration"] for e in h], f, where="post", color=colors[name], label=LABELS[name])
-        axes[1].step([e["n_evals"] for e in h], f, where="post", color=colors[name], label=LABELS[name])
+        kw = style[name]
+        axes[0].step([e["iteration"] for e in h], f, where="post", label=LABELS[name], **kw)
+        axes[1].step([e["n_evals"] for e in h], f, where="post", label=LABELS[name], **kw)
         if name == "gnn":
-            axes[1].step([e["n_evals"] + res["n_dataset"] for e in h], f, where="post", color=colors[name],
-                         ls="--", label=LABELS[name] + " + data set")
+            axes[1].step([e["n_evals"] + res["n_dataset"] for e in h], f, where="post", ls="--",
+                         label=LABELS[name] + " + data set", **kw)
         c = r.get("convergence", {})
         if c:
-            axes[0].axvline(c["iteration_converged"], color=colors[name], lw=0.6, ls=":")
+            axes[0].axvline(c["iteration_converged"], color=style[name]["color"], lw=0.6, ls=":")
     axes[0].set_xlabel("iteration")
     axes[1].set_xlabel("function evaluations (missions)")
     for ax in axes:
