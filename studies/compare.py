@@ -64,6 +64,48 @@ def iterations_at(runs: dict) -> str:
     return ", ".join(f"{LABELS[n]} at iteration {runs[n].get('n_iter')}" for n in RUNS if n in runs)
 
 
+def convergence_compared(runs: dict, n_dataset: int) -> str:
+    """What the two runs' convergence says of the study's claim that the GNN-aided run needs fewer
+    evaluations: each run's count to come within 1e-4 kg of its own optimum (SPEC section 9) and, since a
+    run that settles on a worse optimum gets there sooner, each one's count to come within 1e-4 kg of the
+    better of the two optima (feasibility first); the GNN-aided counts also with the data set's missions.
+    ``runs``: both runs' records."""
+    i, g = runs["integer"], runs["gnn"]
+    ci, cg = i.get("convergence") or {}, g.get("convergence") or {}
+    own_i, own_g = ci.get("evals_to_within_1e-4"), cg.get("evals_to_within_1e-4")
+    if own_i is None or own_g is None:
+        return "Convergence cannot be compared yet: a run has no finished iteration."
+    text = (f"Convergence: integer-coded MDPSO converged at iteration {ci.get('iteration_converged')} and came within "
+            f"1e-4 kg of its optimum after {own_i} evaluations; GNN-aided MDPSO at iteration "
+            f"{cg.get('iteration_converged')} after {own_g} ({own_g + n_dataset} with the data set's {n_dataset}). ")
+    if not (i.get("feasible") or g.get("feasible")):
+        return text + "Neither run found a feasible design, so their evaluations to a common optimum are not compared."
+    rank = lambda r: (not r.get("feasible"), r["f"])  # noqa: E731
+    if rank(i) == rank(g):
+        text += f"Both found the same objective, {fmt(g['f'])}. "
+    else:
+        (bn, b), (_, w) = sorted((("GNN-aided", g), ("integer-coded", i)), key=lambda t: rank(t[1]))
+        worse = fmt(w["f"]) + ("" if w.get("feasible") else ", infeasible")
+        text += f"{bn} MDPSO found the better optimum ({fmt(b['f'])} against {worse}). "
+    target = min(r["f"] for r in (i, g) if r.get("feasible")) + CLOSE_KG
+    ri, rg = (next((e["n_evals"] for e in r["history"] if e["best_v"] == 0 and e["best_f"] <= target), None)
+              for r in (i, g))
+    text += ("To come within 1e-4 kg of the better optimum, integer-coded MDPSO "
+             + ("never did" if ri is None else f"needed {ri} evaluations") + " and GNN-aided MDPSO "
+             + ("never did" if rg is None else f"{rg} ({rg + n_dataset} with the data set)") + ". ")
+    if rg is not None and (ri is None or rg < ri):
+        verdict = "So the GNN-aided run needed fewer evaluations, as the study reports"
+        if ri is not None and rg + n_dataset > ri:
+            verdict += ", though not once the data set's missions are counted"
+    elif rg is None:
+        verdict = "So the GNN-aided run did not reach the better optimum; the study reports it converging sooner"
+    elif rg == ri:
+        verdict = "So both needed as many evaluations: the study's advantage does not show here"
+    else:
+        verdict = "So the GNN-aided run needed more evaluations, not fewer as the study reports"
+    return text + verdict + "."
+
+
 def checkpoint_path(ws: Workspace, run: str) -> Path:
     return ws.state_dir / f"mdpso_{run}.npz"
 
@@ -357,7 +399,9 @@ def report(ws: Workspace, started: float | None = None) -> Path:
         rep.table(["optimizer", "best f_MU", "feasible", "fuel, kg", "I_CQI", "N_L", "combination", "iterations",
                    "stopped by", "iteration of convergence", "evaluations to within 1e-4", "evaluations",
                    "evaluations incl. data set", "wall, min"], rows)
-        if not res["complete"]:
+        if res["complete"]:
+            rep.para(convergence_compared(runs, res["n_dataset"]))
+        else:
             rep.para("The runs take turns, one iteration each, and are not finished: so far "
                      f"{iterations_at(runs)} (of at most {sc.max_iter}). Every figure above is the best so far "
                      "and will change as they go on.")

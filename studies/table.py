@@ -122,9 +122,10 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
            f"a provisional table and renders of the best designs so far ({cmp_res.get('progress', '')})",
            "columns": columns, "best": best, "optimum_capture": shot, "baseline_renders": base["renders"],
            "compare": {n: {k: cmp_res["runs"][n].get(k) for k in ("n_iter", "n_evals", "stop_reason", "convergence",
-                                                                 "n_evals_with_dataset", "wall_s")}
+                                                                 "n_evals_with_dataset", "wall_s", "f", "feasible",
+                                                                 "history")}
                        for n in RUNS},
-           "compare_complete": cmp_res["complete"]}
+           "compare_complete": cmp_res["complete"], "n_dataset": cmp_res["n_dataset"]}
     if not cmp_res["complete"]:
         res["stopped"] = "The optimizer comparison has not finished"
         res["resume"] = (f"run `tnmjx study compare --scale {ws.scale.name}` to go on with it, then this study "
@@ -155,7 +156,7 @@ def plot(ws: Workspace) -> list[Path]:
 
 
 def report(ws: Workspace, started: float | None = None) -> Path:
-    from studies.compare import LABELS, RUNS, iterations_at
+    from studies.compare import LABELS, RUNS, convergence_compared, iterations_at
     from tnmjx.design import Design, variables
 
     res = read_json(ws.study_dir(NAME) / "results.json")
@@ -215,13 +216,7 @@ def report(ws: Workspace, started: float | None = None) -> Path:
             f"{c['integer'].get('n_iter')}, GNN-aided MDPSO at {c['gnn'].get('n_iter')}); see the comparison's report "
             "for their best objective so far against iterations and evaluations.")
     elif all(conv.values()):
-        notes.append(
-            "Convergence: integer-coded MDPSO converged at iteration "
-            f"{conv['integer'].get('iteration_converged')} and came within 1e-4 of its optimum after "
-            f"{conv['integer'].get('evals_to_within_1e-4')} evaluations; GNN-aided MDPSO at iteration "
-            f"{conv['gnn'].get('iteration_converged')} after {conv['gnn'].get('evals_to_within_1e-4')} evaluations "
-            f"({c['gnn'].get('n_evals_with_dataset')} in all with the data set's missions). The study reports the "
-            "GNN-aided run converging in fewer evaluations; whether that holds here depends on the scale run.")
+        notes.append(convergence_compared(c, res["n_dataset"]))
     if ws.scale.name != "paper":
         notes.append(f"This is the `{ws.scale.name}` scale: the swarm, the iteration budget and the data set are far "
                      "below the study's (population 100, 200 iterations, 3,000 missions), so these optima say "

@@ -188,6 +188,48 @@ def test_convergence_measure():
     assert c["evals_to_within_1e-4"] == 40
 
 
+def _run_record(fs, vs=None, per_iter=10):
+    """A run's record as the comparison keeps it, from its best objective (and violation) per iteration."""
+    from studies.compare import convergence
+
+    vs = [0.0] * len(fs) if vs is None else vs
+    h = [{"iteration": k + 1, "best_f": f, "best_v": v, "n_evals": per_iter * (k + 1)}
+         for k, (f, v) in enumerate(zip(fs, vs, strict=True))]
+    return {"f": fs[-1], "feasible": vs[-1] == 0, "history": h, "convergence": convergence(h)}
+
+
+def test_convergence_compared_measures_both_runs_against_the_better_optimum():
+    from studies.compare import convergence_compared
+
+    # the integer-coded run settles at once on a worse optimum: by its own optimum it converged first
+    # (10 evaluations against 30), but it never comes within 1e-4 of the GNN-aided run's
+    runs = {"integer": _run_record([0.05, 0.05, 0.05]), "gnn": _run_record([0.06, 0.03, 0.02])}
+    text = convergence_compared(runs, 100)
+    assert "came within 1e-4 kg of its optimum after 10 evaluations" in text
+    assert "GNN-aided MDPSO at iteration 3 after 30 (130 with the data set's 100)" in text
+    assert "GNN-aided MDPSO found the better optimum (0.02 against 0.05)" in text
+    assert "integer-coded MDPSO never did and GNN-aided MDPSO 30 (130 with the data set)" in text
+    assert text.endswith("So the GNN-aided run needed fewer evaluations, as the study reports.")
+    # both reach one optimum, the GNN-aided run first, but only without the data set's missions
+    runs = {"integer": _run_record([0.05, 0.03, 0.02]), "gnn": _run_record([0.05, 0.02, 0.02])}
+    text = convergence_compared(runs, 100)
+    assert "Both found the same objective, 0.02" in text
+    assert "integer-coded MDPSO needed 30 evaluations and GNN-aided MDPSO 20 (120 with the data set)" in text
+    assert text.endswith("as the study reports, though not once the data set's missions are counted.")
+    # the GNN-aided run gets within 1e-4 of the better optimum later than the other
+    runs = {"integer": _run_record([0.05, 0.02, 0.02]), "gnn": _run_record([0.05, 0.03, 0.02005])}
+    assert convergence_compared(runs, 0).endswith("needed more evaluations, not fewer as the study reports.")
+    runs = {"integer": _run_record([0.05, 0.02]), "gnn": _run_record([0.05, 0.02])}
+    assert convergence_compared(runs, 0).endswith("as many evaluations: the study's advantage does not show here.")
+    # feasibility first: an infeasible run's lower objective is not the better optimum, nor a target
+    runs = {"integer": _run_record([0.05, 0.04]), "gnn": _run_record([0.05, 0.001], vs=[0.0, 1.0])}
+    text = convergence_compared(runs, 0)
+    assert "integer-coded MDPSO found the better optimum (0.04 against 0.001, infeasible)" in text
+    assert text.endswith("did not reach the better optimum; the study reports it converging sooner.")
+    runs = {"integer": _run_record([0.05], vs=[2.0]), "gnn": _run_record([0.05], vs=[1.0])}
+    assert "Neither run found a feasible design" in convergence_compared(runs, 0)
+
+
 def test_table_and_renders(pipeline):
     tmp, _ = pipeline
     ws = _ws(tmp)
@@ -198,6 +240,14 @@ def test_table_and_renders(pipeline):
         assert cols[n]["fuel_ratio"] == pytest.approx(cols[n]["outcome"]["fuel"] / cols["baseline"]["outcome"]["fuel"])
     report = (ws.study_dir("table") / "report.md").read_text()
     assert "Where tnmjx differs from the study" in report and "fuel ratio" in report
+    # the finished comparison's convergence, measured against the better of the two optima, in both reports
+    cmp_report = (ws.study_dir("compare") / "report.md").read_text()
+    feasible = [r["feasible"] for r in read_json(ws.study_dir("compare") / "results.json")["runs"].values()]
+    for text in (report, cmp_report):
+        assert "Convergence: integer-coded MDPSO converged at iteration" in text
+        # a smoke mission is too short to close the net: then no common optimum is measured
+        assert ("To come within 1e-4 kg of the better optimum" in text) == any(feasible)
+        assert ("Neither run found a feasible design" in text) == (not any(feasible))
     assert "The two optima's continuous variables differ by at most" in report
     from PIL import Image
 
