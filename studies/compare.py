@@ -289,12 +289,16 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
             write_unreported(ws, NAME, _result(ws, runs, beta, beta_source, n_dataset), started)
         initial = {n: _initial_stored(ws, problems[n], ev) for n in RUNS
                    if n not in runs and not checkpoint_path(ws, n).is_file()}
-        throughput = store_throughput(ev.store.batches())
-        n_stored = len(ev.store)
+        stored = _stored(ev.store)
     finally:
         ev.close()
     res = _result(ws, runs, beta, beta_source, n_dataset, initial)
-    return finish(ws, sys.modules[__name__], {**res, "throughput": throughput, "store_missions": n_stored}, started)
+    return finish(ws, sys.modules[__name__], {**res, **stored}, started)
+
+
+def _stored(store) -> dict:
+    """What the report says of the evaluation store: its throughput and the missions it holds."""
+    return {"throughput": store_throughput(store.batches()), "store_missions": len(store)}
 
 
 def refresh(ws: Workspace, res: dict) -> dict:
@@ -308,7 +312,7 @@ def refresh(ws: Workspace, res: dict) -> dict:
     if res.get("complete") or not ws.store_path.is_file():
         return res
     with Store(ws.store_path, readonly=True) as st:
-        return {**res, "throughput": store_throughput(st.batches()), "store_missions": len(st)}
+        return {**res, **_stored(st)}
 
 
 def _with_dataset(run: str, rec: dict, n_dataset: int) -> dict:
