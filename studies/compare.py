@@ -64,18 +64,20 @@ def iterations_at(runs: dict) -> str:
     return ", ".join(f"{LABELS[n]} at iteration {runs[n].get('n_iter')}" for n in RUNS if n in runs)
 
 
-def convergence_compared(runs: dict, n_dataset: int) -> str:
+def convergence_compared(runs: dict, n_dataset: int, before_sqp: bool = False) -> str:
     """What the two runs' convergence says of the study's claim that the GNN-aided run needs fewer
     evaluations: each run's count to come within 1e-4 kg of its own optimum (SPEC section 9) and, since a
     run that settles on a worse optimum gets there sooner, each one's count to come within 1e-4 kg of the
     better of the two optima (feasibility first); the GNN-aided counts also with the data set's missions.
-    ``runs``: both runs' records."""
+    ``runs``: both runs' records. ``before_sqp``: say that the optima are the MDPSO runs' own, for a
+    report (the design table's) whose columns are the optima after SQP."""
     i, g = runs["integer"], runs["gnn"]
     ci, cg = i.get("convergence") or {}, g.get("convergence") or {}
     own_i, own_g = ci.get("evals_to_within_1e-4"), cg.get("evals_to_within_1e-4")
     if own_i is None or own_g is None:
         return "Convergence cannot be compared yet: a run has no finished iteration."
-    text = (f"Convergence: integer-coded MDPSO converged at iteration {ci.get('iteration_converged')} and came within "
+    lead = "Convergence of the MDPSO runs (their optima before SQP)" if before_sqp else "Convergence"
+    text = (f"{lead}: integer-coded MDPSO converged at iteration {ci.get('iteration_converged')} and came within "
             f"1e-4 kg of its optimum after {own_i} evaluations; GNN-aided MDPSO at iteration "
             f"{cg.get('iteration_converged')} after {own_g} ({own_g + n_dataset} with the data set's {n_dataset}). ")
     if not (i.get("feasible") or g.get("feasible")):

@@ -216,7 +216,7 @@ def report(ws: Workspace, started: float | None = None) -> Path:
             f"{c['integer'].get('n_iter')}, GNN-aided MDPSO at {c['gnn'].get('n_iter')}); see the comparison's report "
             "for their best objective so far against iterations and evaluations.")
     elif all(conv.values()):
-        notes.append(convergence_compared(c, res["n_dataset"]))
+        notes.append(convergence_compared(c, res["n_dataset"], before_sqp=True))
     if ws.scale.name != "paper":
         notes.append(f"This is the `{ws.scale.name}` scale: the swarm, the iteration budget and the data set are far "
                      "below the study's (population 100, 200 iterations, 3,000 missions), so these optima say "

@@ -210,6 +210,8 @@ def test_convergence_compared_measures_both_runs_against_the_better_optimum():
     assert "GNN-aided MDPSO found the better optimum (0.02 against 0.05)" in text
     assert "integer-coded MDPSO never did and GNN-aided MDPSO 30 (130 with the data set)" in text
     assert text.endswith("So the GNN-aided run needed fewer evaluations, as the study reports.")
+    assert convergence_compared(runs, 100, before_sqp=True) == text.replace(
+        "Convergence:", "Convergence of the MDPSO runs (their optima before SQP):", 1)
     # both reach one optimum, the GNN-aided run first, but only without the data set's missions
     runs = {"integer": _run_record([0.05, 0.03, 0.02]), "gnn": _run_record([0.05, 0.02, 0.02])}
     text = convergence_compared(runs, 100)
@@ -243,8 +245,10 @@ def test_table_and_renders(pipeline):
     # the finished comparison's convergence, measured against the better of the two optima, in both reports
     cmp_report = (ws.study_dir("compare") / "report.md").read_text()
     feasible = [r["feasible"] for r in read_json(ws.study_dir("compare") / "results.json")["runs"].values()]
+    # the table's columns are the optima after SQP; its convergence note says it speaks of those before
+    assert "Convergence: integer-coded MDPSO converged at iteration" in cmp_report
+    assert "Convergence of the MDPSO runs (their optima before SQP): integer-coded MDPSO converged" in report
     for text in (report, cmp_report):
-        assert "Convergence: integer-coded MDPSO converged at iteration" in text
         # a smoke mission is too short to close the net: then no common optimum is measured
         assert ("To come within 1e-4 kg of the better optimum" in text) == any(feasible)
         assert ("Neither run found a feasible design" in text) == (not any(feasible))
