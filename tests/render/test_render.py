@@ -97,6 +97,36 @@ def test_dashed_paths_draw_where_the_paths_are(gl, short_capture):
     assert (changed & path_px).sum() >= 0.5 * path_px.sum()
 
 
+def test_dashes_are_as_wide_on_screen_near_the_camera_as_far_from_it(gl, short_capture):
+    """A dash's radius is path_px pixels at its own depth: a stretch of path close to the camera is a thin
+    line, not a bar sized for the look-at distance."""
+    from tnmjx.render.overlay import overlay_geoms
+
+    model, qpos, t, paths = _trajectory(short_capture)
+    style = RenderStyle(text=False)
+    with CaptureRenderer(model, qpos, t, paths=paths, width=320, height=240, style=style) as r:
+        i = len(t) // 2
+        r.rgb(i)
+        scene = r._renderer.scene
+        cam = scene.camera[0]
+        eye, fwd = np.array(cam.pos), np.array(cam.forward)
+        right, up, axis = camera_axes(r.camera.azimuth, r.camera.elevation)
+        # the scene's camera is the framing camera (to float32 trigonometry: 1e-3 of the distance)
+        assert np.allclose(eye, r.camera.lookat[i] - r.camera.distance[i] * axis, atol=1e-3 * r.camera.distance[i])
+        assert np.allclose(fwd, axis, atol=1e-3)
+        added = [scene.geoms[k] for k in range(scene.ngeom - overlay_geoms(style.dashes), scene.ngeom)]
+        dashes = [g for g in added if g.type == mujoco.mjtGeom.mjGEOM_CAPSULE]
+        assert len(dashes) == 4 * style.dashes
+        depth = np.array([(np.array(g.pos) - eye) @ fwd for g in dashes])
+        radius = np.array([g.size[0] for g in dashes])
+        per_m = style.path_px * 2 * math.tan(math.radians(r.fovy) / 2) / r.height  # radius / depth for path_px
+        far = depth > 0.01 * r.camera.distance[i]
+        assert far.sum() > 0.9 * len(dashes) and np.ptp(depth[far]) > 0.3 * np.median(depth[far])
+        np.testing.assert_allclose(radius[far] / depth[far], per_m, rtol=1e-3)  # float32 geoms
+        # at the look-at distance, exactly the size the threads are drawn at there
+        np.testing.assert_allclose(per_m * r.camera.distance[i], style.path_px * r.pixel(i), rtol=1e-9)
+
+
 def test_render_outcome_writes_key_frames_and_a_video(gl, short_capture, tmp_path, monkeypatch):
     design, scenario, mission, sm, _, out = short_capture
     import tnmjx.sim

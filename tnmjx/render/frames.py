@@ -134,7 +134,7 @@ class CaptureRenderer:
         self._renderer.update_scene(self.data, self.camera.camera(i), self.option)
         if dashed and self.paths is not None:
             add_paths(self._renderer.scene, self._dashes, self.paths.at(self.t[i]), self.paths.r[:, -1], self.style,
-                      px)
+                      px, float(self.camera.distance[i]))
 
     def rgb(self, i: int, *, dashed: bool = True) -> np.ndarray:
         """Frame ``i`` without text, (H, W, 3) uint8."""

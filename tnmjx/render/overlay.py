@@ -6,7 +6,10 @@ from t = 0 to t_f) is cut by arc length into ``style.dashes`` periods, the
 first ``dash_duty`` of each drawn as a thin capsule, and added to the
 :class:`mujoco.MjvScene` after :func:`mujoco.mjv_updateScene` as decoration
 geoms (``mjv_connector``), so they are shaded, depth-tested and occluded like
-the model.  A dash's pattern is fixed along the path, so dashes do not crawl
+the model.  A dash's radius is ``path_px`` pixels at its own depth (its
+midpoint's distance along the camera's forward axis), not at the look-at
+point's, so a stretch of path that passes close to the camera stays a thin
+line instead of a thick bar across the image.  A dash's pattern is fixed along the path, so dashes do not crawl
 from frame to frame.  The reference point at the current time is a sphere on
 the path, and the aiming point (the path's end) a small cube.
 
@@ -78,13 +81,19 @@ def overlay_geoms(n_dashes: int) -> int:
 
 
 def add_paths(scene: mujoco.MjvScene, dashes: np.ndarray, now: np.ndarray, aim: np.ndarray, style: RenderStyle,
-              pixel: float) -> int:
+              pixel: float, distance: float) -> int:
     """Append the dashed paths and their markers to ``scene`` (after ``mjv_updateScene``).
+
+    Sizes are in pixels at each geom's own depth along the scene camera's
+    forward axis (``scene.camera[0]``), with a pixel ``pixel`` m wide at
+    ``distance`` m; a geom nearer than 1 % of ``distance`` (or behind the
+    camera) is sized as at 1 %.
 
     Args:
         dashes: (4, D, 2, 3) from :meth:`ReferencePaths.dashes`.
         now: (4, 3) reference points at the frame's time.  aim: (4, 3) aiming points.
         pixel: size of a pixel at the camera's look-at distance, m.
+        distance: the camera's look-at distance, m.
 
     Returns:
         The number of geoms added.
@@ -95,7 +104,13 @@ def add_paths(scene: mujoco.MjvScene, dashes: np.ndarray, now: np.ndarray, aim: 
     need = dashes.shape[0] * (dashes.shape[1] + 2)
     if scene.ngeom + need > scene.maxgeom:
         raise RuntimeError(f"scene.maxgeom {scene.maxgeom} too small for {scene.ngeom} + {need} geoms")
-    radius = style.path_px * pixel
+    cam = scene.camera[0]
+    eye_pos, forward = np.array(cam.pos, dtype=float), np.array(cam.forward, dtype=float)
+
+    def px_at(p: np.ndarray) -> float:
+        """Size of a pixel at point ``p``'s depth, m."""
+        return pixel * max(float((np.asarray(p) - eye_pos) @ forward), 0.01 * distance) / distance
+
     eye = np.eye(3).ravel()
     zero = np.zeros(3)
 
@@ -114,11 +129,12 @@ def add_paths(scene: mujoco.MjvScene, dashes: np.ndarray, now: np.ndarray, aim: 
     for i in range(dashes.shape[0]):
         rgba = np.array(style.mu[i], dtype=np.float32)
         for a, b in dashes[i]:
+            radius = style.path_px * px_at(0.5 * (a + b))
             g = new(mujoco.mjtGeom.mjGEOM_CAPSULE, np.array([radius, 0.0, 0.0]), zero, rgba)
             mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_CAPSULE, radius, a, b)
-        marker = np.array([style.marker_px * pixel] * 3)
-        new(mujoco.mjtGeom.mjGEOM_SPHERE, marker, now[i], np.array([*rgba[:3], 0.55], np.float32))
-        new(mujoco.mjtGeom.mjGEOM_BOX, 0.7 * marker, aim[i], rgba)
+        new(mujoco.mjtGeom.mjGEOM_SPHERE, np.full(3, style.marker_px * px_at(now[i])), now[i],
+            np.array([*rgba[:3], 0.55], np.float32))
+        new(mujoco.mjtGeom.mjGEOM_BOX, np.full(3, 0.7 * style.marker_px * px_at(aim[i])), aim[i], rgba)
     return need
 
 
