@@ -110,7 +110,7 @@ def test_dashes_are_as_wide_on_screen_near_the_camera_as_far_from_it(gl, short_c
         scene = r._renderer.scene
         cam = scene.camera[0]
         eye, fwd = np.array(cam.pos), np.array(cam.forward)
-        right, up, axis = camera_axes(r.camera.azimuth, r.camera.elevation)
+        axis = camera_axes(r.camera.azimuth, r.camera.elevation)[2]  # forward
         # the scene's camera is the framing camera (to float32 trigonometry: 1e-3 of the distance)
         assert np.allclose(eye, r.camera.lookat[i] - r.camera.distance[i] * axis, atol=1e-3 * r.camera.distance[i])
         assert np.allclose(fwd, axis, atol=1e-3)

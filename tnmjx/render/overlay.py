@@ -9,9 +9,10 @@ geoms (``mjv_connector``), so they are shaded, depth-tested and occluded like
 the model.  A dash's radius is ``path_px`` pixels at its own depth (its
 midpoint's distance along the camera's forward axis), not at the look-at
 point's, so a stretch of path that passes close to the camera stays a thin
-line instead of a thick bar across the image.  A dash's pattern is fixed along the path, so dashes do not crawl
-from frame to frame.  The reference point at the current time is a sphere on
-the path, and the aiming point (the path's end) a small cube.
+line instead of a thick bar across the image.  A dash's pattern is fixed
+along the path, so dashes do not crawl from frame to frame.  The reference
+point at the current time is a sphere on the path, and the aiming point (the
+path's end) a small cube.
 
 The text band (time, mission phase, design label, a per-frame caption and a
 colour legend) is drawn with Pillow on the rendered image.
