@@ -428,12 +428,21 @@ def report(ws: Workspace, started: float | None = None) -> Path:
 
 
 def _pace(res: dict, sc) -> str:
-    """What the runs still have before them at the latest run's rate of the store (an upper bound: a
-    particle that revisits a stored design costs nothing, and the stall rule may stop a run early)."""
+    """What the runs still have before them at the latest run's rate of the store, or at the rate over
+    all its runs where the latest simulated less than one iteration of both (an upper bound: a particle
+    that revisits a stored design costs nothing, and the stall rule may stop a run early)."""
     tp = res.get("throughput") or {}
     rate = tp.get("last_per_min")
     if not rate:
         return "No missions were timed in the store yet, so the time the runs still take is not estimated."
+    timed = (f"The latest run of the store simulated {tp['last_missions']} missions in "
+             f"{tp['last_running_s'] / 60:.1f} min ({rate:.2f} missions a minute).")
+    if tp["last_missions"] < 2 * sc.pop and tp.get("per_min") and tp.get("missions", 0) > tp["last_missions"]:
+        # a short run's rate is mostly its start and its last batches: go by every run of the store
+        rate = tp["per_min"]
+        timed += (f" That is less than one iteration of both runs, too few to go by: over all its runs (the data "
+                  f"set's included) the store simulated {tp['missions']} missions in "
+                  f"{tp['running_s'] / 3600:.1f} h ({rate:.2f} missions a minute).")
     left = [sc.max_iter - res.get("runs", {}).get(n, {}).get("n_iter", 0) for n in RUNS
             if not res.get("runs", {}).get(n, {}).get("done")]
     per_iter_h = 2 * sc.pop / rate / 60.0
@@ -451,12 +460,11 @@ def _pace(res: dict, sc) -> str:
             beyond += (f"That is fewer than the {evaluated} the runs have evaluated: missions simulated but not "
                        "kept in the store (a machine taken away before its store was saved) are not simulated "
                        "again, as each run goes on from its checkpoint; only a design visited again is. ")
-    return beyond + (f"The latest run of the store simulated {tp['last_missions']} missions in "
-            f"{tp['last_running_s'] / 60:.1f} min ({rate:.2f} missions a minute). At that rate one iteration of "
-            f"both runs ({2 * sc.pop} missions) takes about {per_iter_h:.1f} h, and the iterations left before "
-            f"the cap of {sc.max_iter} ({' + '.join(map(str, left))}) at most {most_h:.0f} h "
-            f"({most_h / 24:.1f} days); designs already in the store cost nothing, and SPEC's stall rule "
-            "(15 iterations without an improvement beyond 1e-5) may end a run much sooner.")
+    return beyond + timed + (
+            f" At that rate one iteration of both runs ({2 * sc.pop} missions) takes about {per_iter_h:.1f} h, "
+            f"and the iterations left before the cap of {sc.max_iter} ({' + '.join(map(str, left))}) at most "
+            f"{most_h:.0f} h ({most_h / 24:.1f} days); designs already in the store cost nothing, and SPEC's "
+            "stall rule (15 iterations without an improvement beyond 1e-5) may end a run much sooner.")
 
 
 def main(argv: list[str] | None = None) -> int:

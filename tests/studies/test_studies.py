@@ -188,6 +188,28 @@ def test_convergence_measure():
     assert c["evals_to_within_1e-4"] == 40
 
 
+def test_pace_goes_by_every_run_of_the_store_when_the_latest_was_short():
+    from studies.compare import _pace
+
+    sc = SCALES["paper"]  # population 100, cap 200
+    runs = {"integer": {"n_iter": 8, "n_evals": 800}, "gnn": {"n_iter": 7, "n_evals": 700}}
+    long_run = {"missions": 4000, "running_s": 120000.0, "per_min": 2.0,
+                "last_missions": 270, "last_running_s": 8100.0, "last_per_min": 3.0}
+    res = {"runs": runs, "n_dataset": 3000, "store_missions": 4400, "throughput": long_run}
+    text = _pace(res, sc)  # 270 missions: one iteration of both (200) and more; its own 3.0 a minute
+    assert "simulated 270 missions in 135.0 min (3.00 missions a minute). At that rate" in text
+    assert "takes about 1.1 h" in text and "(192 + 193) at most 214 h" in text  # 200 / 3 min; 385 x 100 / 3
+    short = dict(long_run, last_missions=11, last_running_s=390.0, last_per_min=11 / 6.5)
+    text = _pace(dict(res, throughput=short), sc)  # 11 missions: the store's 2.0 a minute over 33.3 h instead
+    assert "simulated 11 missions in 6.5 min (1.69 missions a minute). That is less than one iteration" in text
+    assert "the store simulated 4000 missions in 33.3 h (2.00 missions a minute). At that rate" in text
+    assert "takes about 1.7 h" in text and "(192 + 193) at most 321 h" in text
+    # a store whose only run is the latest: nothing else to go by
+    only = dict(short, missions=11, running_s=390.0, per_min=11 / 6.5)
+    text = _pace(dict(res, throughput=only), sc)
+    assert "less than one iteration" not in text and "(1.69 missions a minute). At that rate" in text
+
+
 def _run_record(fs, vs=None, per_iter=10):
     """A run's record as the comparison keeps it, from its best objective (and violation) per iteration."""
     from studies.compare import convergence
