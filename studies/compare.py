@@ -7,10 +7,10 @@ integer-coded run carries the combination as an 18th variable x_int in
 trained by the training study pick each particle's combination from a
 subgraph around its cached one.  The two runs advance in turn, one iteration
 each, so a comparison cut short by the wall-clock budget (the paper scale
-takes days on one machine) reports both at the same stage.  Both stop by SPEC's rules (15 iterations
-without an improvement beyond 1e-5) or at the scale's iteration budget,
-checkpointing after every iteration, so a run cut by the wall-clock budget
-resumes where it stopped.
+takes days on one machine) reports both at the same stage.  Both stop by
+SPEC's rules (15 iterations without an improvement beyond 1e-5) or at the
+scale's iteration budget, checkpointing after every iteration, so a run cut
+by the wall-clock budget resumes where it stopped.
 
 Reports best objective against iterations and against function evaluations,
 the iteration of convergence (SPEC: the first iteration whose best objective
