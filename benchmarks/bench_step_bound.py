@@ -1,0 +1,79 @@
+"""Why paper-scale missions cost what they do: the stable physics step against the thread radius,
+and the paper store's wall time and step per mission, by study and N_k.
+
+Each design steps at ``tnmjx.sim.mission.stable_timestep`` (times the fidelity's safety factor).
+This computes that bound for the baseline design at the thread radii r_thread = 0.5, 1.0 and 1.5 mm
+(:func:`stable_timestep` is the one definition), then reads the paper evaluation store (read-only) for the medians
+the README quotes: the survey's missions (the first ``--n-dataset`` rows) and the comparison's (the
+rest).  Nothing is simulated; it takes seconds.
+
+    python benchmarks/bench_step_bound.py [--store studies/results/state/paper/store.db]
+
+Writes benchmarks/results/bench_step_bound.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sqlite3
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import write_result  # noqa: E402
+
+
+def step_bound() -> list[dict]:
+    from tnmjx.design.design import baseline
+    from tnmjx.model.fields import build_shape, design_model
+    from tnmjx.sim.mission import stable_timestep
+
+    d0 = baseline()
+    sm = build_shape(d0.shape)
+    out = []
+    for r in (5e-4, 1e-3, 1.5e-3):
+        m, _ = design_model(sm, d0.replace(r_thread=r))
+        dt = stable_timestep(m, sm.index)
+        out.append({"r_thread_m": r, "stable_step_s": dt})
+        print(f"r_thread {r * 1e3:.1f} mm: stable step {dt:.3e} s")
+    return out
+
+
+def store_medians(path: Path, n_dataset: int) -> dict:
+    with sqlite3.connect(f"file:{path}?mode=ro", uri=True) as con:
+        rows = np.array(con.execute("SELECT rowid, N_k, wall_time, timestep, r_thread FROM evaluations").fetchall(),
+                        dtype=float)
+    out = {}
+    for study, sel in (("survey", rows[:, 0] <= n_dataset), ("compare", rows[:, 0] > n_dataset)):
+        part = rows[sel]
+        out[study] = {"missions": int(len(part)), "share_r_thread_min": float(np.mean(part[:, 4] < 5.01e-4)),
+                      "share_N_k_13": float(np.mean(part[:, 1] == 13)), "by_N_k": {}}
+        for nk in (9, 11, 13):
+            q = part[part[:, 1] == nk]
+            if len(q):
+                out[study]["by_N_k"][str(nk)] = {"missions": int(len(q)), "median_wall_s": float(np.median(q[:, 2])),
+                                                 "median_step_s": float(np.median(q[:, 3])),
+                                                 "median_steps": float(np.median(35.0 / q[:, 3]))}
+                print(f"{study} N_k {nk}: {len(q)} missions, median {np.median(q[:, 2]):.1f} s, "
+                      f"step {np.median(q[:, 3]):.2e} s")
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--store", type=Path, default=Path("studies/results/state/paper/store.db"))
+    ap.add_argument("--n-dataset", type=int, default=3000, help="the survey's missions, first in the store")
+    ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "results" / "bench_step_bound.json")
+    args = ap.parse_args()
+    data = {"baseline_step_bound": step_bound()}
+    if args.store.is_file():
+        data["paper_store"] = {"path": str(args.store), "n_dataset": args.n_dataset,
+                               **store_medians(args.store, args.n_dataset)}
+    write_result(args.out, data)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
