@@ -24,16 +24,21 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import write_result  # noqa: E402
 
+from studies.common import SCALES  # noqa: E402
+
 
 def step_bound() -> list[dict]:
     from tnmjx.design.design import baseline
+    from tnmjx.design.variables import INDEX, LOWER, UPPER
     from tnmjx.model.fields import build_shape, design_model
     from tnmjx.sim.mission import stable_timestep
 
     d0 = baseline()
     sm = build_shape(d0.shape)
+    i = INDEX["r_thread"]
     out = []
-    for r in (5e-4, 1e-3, 1.5e-3):
+    for r in (LOWER[i], d0.x[i], UPPER[i]):
+        r = float(r)
         m, _ = design_model(sm, d0.replace(r_thread=r))
         dt = stable_timestep(m, sm.index)
         out.append({"r_thread_m": r, "stable_step_s": dt})
@@ -42,20 +47,26 @@ def step_bound() -> list[dict]:
 
 
 def store_medians(path: Path, n_dataset: int) -> dict:
+    from tnmjx.design.catalogue import K_CLS_RANGES
+    from tnmjx.design.variables import INDEX, LOWER
+    from tnmjx.sim.config import MissionConfig
+
+    # r_thread "at the lower bound": within 1 um of it
+    r_min, t_end, nk_max = LOWER[INDEX["r_thread"]], MissionConfig().timeline.t_end, max(K_CLS_RANGES)
     with sqlite3.connect(f"file:{path}?mode=ro", uri=True) as con:
         rows = np.array(con.execute("SELECT rowid, N_k, wall_time, timestep, r_thread FROM evaluations").fetchall(),
                         dtype=float)
     out = {}
     for study, sel in (("survey", rows[:, 0] <= n_dataset), ("compare", rows[:, 0] > n_dataset)):
         part = rows[sel]
-        out[study] = {"missions": int(len(part)), "share_r_thread_min": float(np.mean(part[:, 4] < 5.01e-4)),
-                      "share_N_k_13": float(np.mean(part[:, 1] == 13)), "by_N_k": {}}
-        for nk in (9, 11, 13):
+        out[study] = {"missions": int(len(part)), "share_r_thread_min": float(np.mean(part[:, 4] < r_min + 1e-6)),
+                      f"share_N_k_{nk_max}": float(np.mean(part[:, 1] == nk_max)), "by_N_k": {}}
+        for nk in K_CLS_RANGES:
             q = part[part[:, 1] == nk]
             if len(q):
                 out[study]["by_N_k"][str(nk)] = {"missions": int(len(q)), "median_wall_s": float(np.median(q[:, 2])),
                                                  "median_step_s": float(np.median(q[:, 3])),
-                                                 "median_steps": float(np.median(35.0 / q[:, 3]))}
+                                                 "median_steps": float(np.median(t_end / q[:, 3]))}
                 print(f"{study} N_k {nk}: {len(q)} missions, median {np.median(q[:, 2]):.1f} s, "
                       f"step {np.median(q[:, 3]):.2e} s")
     return out
@@ -64,7 +75,9 @@ def store_medians(path: Path, n_dataset: int) -> dict:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--store", type=Path, default=Path("studies/results/state/paper/store.db"))
-    ap.add_argument("--n-dataset", type=int, default=3000, help="the survey's missions, first in the store")
+    paper = SCALES["paper"]
+    ap.add_argument("--n-dataset", type=int, default=paper.survey_subgraphs * paper.survey_nodes,
+                    help="the survey's missions, first in the store (default: the paper scale's data set)")
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "results" / "bench_step_bound.json")
     args = ap.parse_args()
     data = {"baseline_step_bound": step_bound()}
