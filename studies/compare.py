@@ -17,12 +17,22 @@ the iteration of convergence (SPEC: the first iteration whose best objective
 lies within the lowest 0.5 % of the range of the run's best-objective
 history **[choice]**: the range is taken over the best-so-far history, the
 only objective record the optimizer keeps), the evaluations needed to come
-within 1e-4 kg of the run's final optimum, wall times, and for the GNN run a
-second evaluation total that adds the data set's missions, as the study does.
+within 1e-4 kg of the run's final optimum, and for the GNN run a second
+evaluation total that adds the data set's missions, as the study does.
+
+Time is measured as simulation time (:class:`Cost`): per iteration, the
+store's simulation time of the missions the run asked for the first time, so
+it does not depend on where wall-clock budgets cut the runs (the wall time the
+checkpoints count leaves out a cut iteration's first part).  It is kept beside
+each checkpoint; a run without it is replayed against the store (nothing is
+simulated), and one whose store lacks a mission of an early iteration is
+counted from its next iteration on.  Best objective against simulation time is
+the third plot, with the data set's simulation time added for the GNN run.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -46,7 +56,7 @@ from studies.common import (
     write_json,
     write_unreported,
 )
-from tnmjx.errors import BudgetExhausted
+from tnmjx.errors import BudgetExhausted, TnmjxError
 
 NAME = "compare"
 RUNS = ("integer", "gnn")
@@ -166,16 +176,18 @@ def _fresh_checkpoint(ws: Workspace, run: str, beta: float) -> None:
     write_json(meta, want)
 
 
-def _optimize(ws: Workspace, run: str, problem, budget: Budget):
-    """One turn of ``run``: resume it from its checkpoint, or start it, until ``budget`` says stop."""
+def _optimize(ws: Workspace, run: str, problem, budget: Budget, ckpt: Path | None = None, progress: bool | None = None):
+    """One turn of ``run``: resume it from its checkpoint (``ckpt``, default :func:`checkpoint_path`), or
+    start it, until ``budget`` says stop."""
     from tnmjx.optimize import MDPSOParams, minimize, resume
 
     sc = ws.scale
-    ckpt = checkpoint_path(ws, run)
+    ckpt = checkpoint_path(ws, run) if ckpt is None else ckpt
+    progress = ws.progress if progress is None else progress
     if ckpt.is_file():
-        return resume(ckpt, problem, max_iter=sc.max_iter, progress=ws.progress, stop=budget)
+        return resume(ckpt, problem, max_iter=sc.max_iter, progress=progress, stop=budget)
     params = MDPSOParams.constrained(pop_size=sc.pop, max_iter=sc.max_iter)
-    return minimize(problem, params, seed=sc.seed, checkpoint=ckpt, progress=ws.progress, stop=budget)
+    return minimize(problem, params, seed=sc.seed, checkpoint=ckpt, progress=progress, stop=budget)
 
 
 def _one_iteration(budget: Budget):
@@ -188,6 +200,174 @@ def _one_iteration(budget: Budget):
         return asked > 1 or budget()
 
     return stop
+
+
+# ---------------------------------------------------------------------------
+# simulation time per iteration
+# ---------------------------------------------------------------------------
+class NotStored(TnmjxError):
+    """A replay asked for a mission the evaluation store lacks."""
+
+
+class Asked:
+    """The evaluator a run's problem calls: passes every call on to ``evaluator`` and notes each mission
+    asked for with its stored simulation time (its share of its batch's, simulated now or earlier).
+
+    ``stored_only``: refuse (:class:`NotStored`) a call with a mission the store lacks, before anything is
+    simulated (a replay).
+    """
+
+    def __init__(self, evaluator, stored_only: bool = False):
+        self.evaluator = evaluator
+        self.stored_only = stored_only
+        self.missions: dict[str, float] = {}
+
+    def __call__(self, designs):
+        if self.stored_only:
+            from tnmjx.evaluate.keys import key_of
+
+            ev = self.evaluator
+            keys = {key_of(d, ev.scenario, ev.config.sim) for d in designs}
+            missing = len(keys - set(ev.store.get(keys)))
+            if missing:
+                raise NotStored(f"{missing} of the {len(keys)} missions asked for are not in the store")
+        out = self.evaluator(designs)
+        r = self.evaluator.last
+        self.missions.update(zip(r.keys, r.wall_time.tolist(), strict=True))
+        return out
+
+
+@dataclasses.dataclass
+class Cost:
+    """What each iteration of a run cost in simulation, the same however the budget cut the run.
+
+    Per iteration: the missions the run asked for that it had not asked for before (a design it visits
+    again is a store lookup) and their simulation time as stored, each mission's share of its batch's
+    time in seconds of one worker.  The shared initial population counts in both runs (what each would
+    cost alone).  Kept beside the run's checkpoint (:func:`cost_path`); ``best_f`` ties it to the
+    checkpoint's history.  ``start``: the iterations before the count began (0, unless they could not be
+    replayed: see :func:`_cost`); a design first asked for in one of them counts when it is asked again.
+    """
+
+    start: int = 0
+    seen: set[int] = dataclasses.field(default_factory=set)  # the first 64 bits of every key asked for
+    best_f: list[float] = dataclasses.field(default_factory=list)
+    missions: list[int] = dataclasses.field(default_factory=list)
+    sim_s: list[float] = dataclasses.field(default_factory=list)
+
+    @property
+    def n_iter(self) -> int:
+        """The iterations this describes: ``start`` uncounted, then one per entry."""
+        return self.start + len(self.best_f)
+
+    def add(self, asked: dict[str, float], best_f: float) -> None:
+        """One more iteration: ``asked``, its missions (key -> stored simulation time)."""
+        new = {}
+        for key, s in asked.items():
+            h = int(key[:16], 16)
+            if h not in self.seen:
+                new[h] = s
+        self.seen.update(new)
+        self.best_f.append(float(best_f))
+        self.missions.append(len(new))
+        self.sim_s.append(float(sum(new.values())))
+
+    def fits(self, best_f: list[float]) -> bool:
+        """Whether this is the cost of exactly the iterations whose best objectives are ``best_f``."""
+        return len(best_f) == self.n_iter and self.best_f == [float(f) for f in best_f[self.start:]]
+
+    def save(self, path: Path) -> None:
+        tmp = path.with_suffix(".tmp.npz")
+        np.savez(tmp, start=self.start, seen=np.array(sorted(self.seen), dtype=np.uint64),
+                 best_f=np.array(self.best_f, float), missions=np.array(self.missions, np.int64),
+                 sim_s=np.array(self.sim_s, float))
+        tmp.replace(path)
+
+    @classmethod
+    def load(cls, path: Path) -> Cost | None:
+        if not path.is_file():
+            return None
+        try:
+            with np.load(path) as d:
+                return cls(int(d["start"]), {int(h) for h in d["seen"]}, d["best_f"].tolist(),
+                           d["missions"].tolist(), d["sim_s"].tolist())
+        except (OSError, KeyError, ValueError) as exc:
+            print(f"compare: {path.name} unreadable ({exc}); counted again", file=sys.stderr)
+            return None
+
+
+def cost_path(ws: Workspace, run: str) -> Path:
+    return ws.state_dir / f"cost_{run}.npz"
+
+
+def _cost(ws: Workspace, run: str, evaluator) -> Cost:
+    """The simulation cost of ``run``'s iterations so far: kept beside its checkpoint or, where that is
+    missing or behind (a run from before it was kept, a stop between checkpoint and cost), counted by
+    :func:`_replay`; where the replay cannot reproduce the run (its store lost missions), counted from
+    the next iteration on."""
+    from tnmjx.optimize import load_checkpoint
+
+    ckpt = checkpoint_path(ws, run)
+    if not ckpt.is_file():
+        return Cost()
+    history = load_checkpoint(ckpt).state.history
+    kept = Cost.load(cost_path(ws, run))
+    if kept is not None and kept.fits([h.best_f for h in history]):
+        return kept
+    cost = _replay(ws, run, evaluator, history)
+    if cost is None:
+        print(f"compare: {LABELS[run]}: its simulation time is counted from iteration {len(history) + 1} on",
+              file=sys.stderr)
+        cost = Cost(start=len(history))
+    cost.save(cost_path(ws, run))
+    return cost
+
+
+def _replay(ws: Workspace, run: str, evaluator, history) -> Cost | None:
+    """Count the cost of ``run``'s iterations ``history`` by running them again from the seed, one at a time,
+    against the store: nothing is simulated (each run depends only on its own evaluations, all stored), and
+    each iteration's record must equal the checkpoint's, else ``None``."""
+    import tempfile
+
+    from tnmjx.evaluate import CaptureEvaluator
+
+    print(f"compare: {LABELS[run]}: counting the simulation time of its {len(history)} iterations "
+          "(a replay against the store, once)", file=sys.stderr)
+    # in this process (a cluster's workers would have nothing to do), on the same store
+    local = dataclasses.replace(evaluator.config, workers=1, scheduler=None, progress=False)
+    asked = Asked(CaptureEvaluator(evaluator.scenario, local, store=evaluator.store), stored_only=True)
+    problem = _problem(ws, run, asked)
+    cost = Cost()
+    with tempfile.TemporaryDirectory() as tmp:
+        ckpt = Path(tmp) / "replay.npz"
+        for want in history:
+            asked.missions.clear()
+            try:
+                result = _optimize(ws, run, problem, _one_iteration(Budget()), ckpt=ckpt, progress=False)
+            except NotStored as exc:
+                print(f"compare: {LABELS[run]}: its iteration {want.iteration} cannot be replayed ({exc})",
+                      file=sys.stderr)
+                return None
+            if result.n_iter != want.iteration or result.history[-1].key() != want.key():
+                print(f"compare: {LABELS[run]}: the replay of its iteration {want.iteration} differs from the "
+                      "checkpoint's", file=sys.stderr)
+                return None
+            cost.add(asked.missions, want.best_f)
+    return cost
+
+
+def _with_cost(rec: dict, cost: Cost) -> dict:
+    """``rec`` with the cumulative simulation time (``sim_s``, worker-seconds) of each history entry that
+    ``cost`` counted, and the run's ``sim_s``, ``missions_simulated`` and ``sim_from_iteration``, where
+    ``cost`` describes its iterations; else without."""
+    history = [{k: v for k, v in e.items() if k != "sim_s"} for e in rec["history"]]
+    out = {k: v for k, v in rec.items() if k not in ("sim_s", "missions_simulated", "sim_from_iteration")}
+    if cost.fits([e["best_f"] for e in history]) and cost.best_f:
+        for e, s in zip(history[cost.start:], np.cumsum(cost.sim_s).tolist(), strict=True):
+            e["sim_s"] = s
+        out.update(sim_s=float(sum(cost.sim_s)), missions_simulated=int(sum(cost.missions)),
+                   sim_from_iteration=cost.start + 1)
+    return {**out, "history": history}
 
 
 def _initial_stored(ws: Workspace, problem, evaluator) -> dict:
@@ -254,6 +434,7 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     beta, beta_source = ws.beta()
     survey = read_json(Path(ws.results) / "survey" / sc.name / "results.json")
     n_dataset = survey["n_subgraphs"] * survey["n_nodes"]
+    data = (n_dataset, float(sum(r["wall_time"] for r in survey["rows"])))  # its missions, their simulation time
     runs: dict[str, dict] = {}
     last = ws.study_dir(NAME) / "results.json"
     last = read_json(last) if last.is_file() else {}
@@ -261,14 +442,16 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     ev = ws.evaluator(budget, beta=beta)
     pending = list(RUNS)
     try:
-        problems = {}
+        problems, asked, costs = {}, {}, {}
         for name in RUNS:
             _fresh_checkpoint(ws, name, beta)
-            problems[name] = _problem(ws, name, ev)
+            asked[name] = Asked(ev)
+            problems[name] = _problem(ws, name, asked[name])
+            costs[name] = _cost(ws, name, ev)
             if checkpoint_path(ws, name).is_file():  # where it stands, until its turn moves it on
                 rec = _at_checkpoint(ws, name, problems[name], ev, before.get(name))
                 if rec is not None:
-                    runs[name] = _with_dataset(name, rec, n_dataset)
+                    runs[name] = _with_dataset(name, _with_cost(rec, costs[name]), data)
         # The runs advance in turn, one iteration each, so a comparison the budget cuts short
         # compares the two at (nearly) the same iteration instead of one finished run and one
         # not started.  Each run's iterations depend only on its own checkpoint, so the turns
@@ -279,22 +462,27 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
             name = min(pending, key=lambda n: (runs.get(n, {}).get("n_iter", 0), RUNS.index(n)))
             if budget():
                 break
+            asked[name].missions.clear()
             try:
                 result = _optimize(ws, name, problems[name], _one_iteration(budget))
             except BudgetExhausted:
                 break
             if result.n_iter == 0:  # the budget was spent before its first iteration
                 break
-            runs[name] = _with_dataset(name, _record(result, ev), n_dataset)
+            cost = costs[name]
+            if result.n_iter == cost.n_iter + 1:
+                cost.add(asked[name].missions, result.f)
+                cost.save(cost_path(ws, name))
+            runs[name] = _with_dataset(name, _with_cost(_record(result, ev), cost), data)
             if runs[name]["done"]:
                 pending.remove(name)
-            write_unreported(ws, NAME, _result(ws, runs, beta, beta_source, n_dataset), started)
+            write_unreported(ws, NAME, _result(ws, runs, beta, beta_source, data), started)
         initial = {n: _initial_stored(ws, problems[n], ev) for n in RUNS
                    if n not in runs and not checkpoint_path(ws, n).is_file()}
         stored = _stored(ev.store)
     finally:
         ev.close()
-    res = _result(ws, runs, beta, beta_source, n_dataset, initial)
+    res = _result(ws, runs, beta, beta_source, data, initial)
     return finish(ws, sys.modules[__name__], {**res, **stored}, started)
 
 
@@ -317,12 +505,19 @@ def refresh(ws: Workspace, res: dict) -> dict:
         return {**res, **_stored(st)}
 
 
-def _with_dataset(run: str, rec: dict, n_dataset: int) -> dict:
-    """The GNN-aided run's record gains the second evaluation total, with the data set's missions."""
-    return {**rec, "n_evals_with_dataset": rec["n_evals"] + n_dataset} if run == "gnn" else rec
+def _with_dataset(run: str, rec: dict, data: tuple[int, float]) -> dict:
+    """The GNN-aided run's record gains the second evaluation total, with the data set's missions, and
+    (where its own is known) the second simulation time; ``data``: the data set's missions and their
+    simulation time, worker-seconds."""
+    if run != "gnn":
+        return rec
+    out = {**rec, "n_evals_with_dataset": rec["n_evals"] + data[0]}
+    if rec.get("sim_from_iteration") == 1:  # every iteration counted
+        out["sim_s_with_dataset"] = rec["sim_s"] + data[1]
+    return out
 
 
-def _result(ws: Workspace, runs: dict, beta: float, beta_source: str, n_dataset: int,
+def _result(ws: Workspace, runs: dict, beta: float, beta_source: str, data: tuple[int, float],
             initial: dict | None = None) -> dict:
     """The comparison's results from its runs' records so far; ``initial``: per run that has not finished
     its first iteration, :func:`_initial_stored`."""
@@ -341,7 +536,7 @@ def _result(ws: Workspace, runs: dict, beta: float, beta_source: str, n_dataset:
         else:
             parts.append(f"{LABELS[n]}: not started")
     return {"name": NAME, "scale": sc.name, "complete": len(done) == len(RUNS), "progress": "; ".join(parts),
-            "runs": runs, "beta": beta, "beta_source": beta_source, "n_dataset": n_dataset,
+            "runs": runs, "beta": beta, "beta_source": beta_source, "n_dataset": data[0], "dataset_sim_s": data[1],
             "pop": sc.pop, "max_iter": sc.max_iter}
 
 
@@ -353,7 +548,10 @@ def plot(ws: Workspace) -> list[Path]:
     runs = res.get("runs", {})
     if not runs:
         return []
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+    timed = all("sim_s" in r for r in runs.values())  # the simulation time is known (from some iteration on)
+    most = max([r.get("sim_s_with_dataset", r.get("sim_s", 0.0)) for r in runs.values()], default=0.0)
+    unit, per = next((u for u in (("hours", 3600.0), ("minutes", 60.0)) if most >= 2 * u[1]), ("seconds", 1.0))
+    fig, axes = plt.subplots(1, 3 if timed else 2, figsize=(16 if timed else 11, 3.8))
     # a marker at every iteration's best, so the latest one (a zero-width step) shows as well; the
     # integer-coded line is the wider one, under the other, so where the two runs agree (the shared
     # initial population) both stay visible
@@ -368,11 +566,21 @@ def plot(ws: Workspace) -> list[Path]:
         if name == "gnn":
             axes[1].step([e["n_evals"] + res["n_dataset"] for e in h], f, where="post", ls="--",
                          label=LABELS[name] + " + data set", **kw)
+        if timed:
+            k = r["sim_from_iteration"] - 1
+            t = np.array([e["sim_s"] for e in h[k:]]) / per
+            since = f" (iterations {k + 1}-)" if k else ""
+            axes[2].step(t, f[k:], where="post", label=LABELS[name] + since, **kw)
+            if "sim_s_with_dataset" in r:
+                axes[2].step(t + res["dataset_sim_s"] / per, f, where="post", ls="--",
+                             label=LABELS[name] + " + data set", **kw)
         c = r.get("convergence", {})
         if c:
             axes[0].axvline(c["iteration_converged"], color=style[name]["color"], lw=0.6, ls=":")
     axes[0].set_xlabel("iteration")
     axes[1].set_xlabel("function evaluations (missions)")
+    if timed:
+        axes[2].set_xlabel(f"simulation time, worker-{unit} (missions new to the run)")
     for ax in axes:
         ax.set_ylabel("best objective f_MU")
         ax.set_yscale("log")
@@ -401,10 +609,12 @@ def report(ws: Workspace, started: float | None = None) -> Path:
             rows.append([LABELS[name], r["f"], r["feasible"], o["fuel"], o["cqi"], o["n_locked"],
                          r["best_row"]["combination"], r["n_iter"], r["stop_reason"], c.get("iteration_converged"),
                          c.get("evals_to_within_1e-4"), r["n_evals"], r.get("n_evals_with_dataset", r["n_evals"]),
-                         f"{r['wall_s'] / 60:.1f}"])  # minutes: 0.0 for a first iteration the store held
+                         _hours(r), _hours(r, "sim_s_with_dataset" if name == "gnn" else "sim_s")])
         rep.table(["optimizer", "best f_MU", "feasible", "fuel, kg", "I_CQI", "N_L", "combination", "iterations",
                    "stopped by", "iteration of convergence", "evaluations to within 1e-4", "evaluations",
-                   "evaluations incl. data set", "wall, min"], rows)
+                   "evaluations incl. data set", "simulation, worker-h", "simulation incl. data set, worker-h"],
+                  rows)
+        rep.para(simulation_time(res))
         if res["complete"]:
             rep.para(convergence_compared(runs, res["n_dataset"]))
         else:
@@ -423,8 +633,52 @@ def report(ws: Workspace, started: float | None = None) -> Path:
         rep.para(_pace(res, sc))
     p = ws.study_dir(NAME) / "convergence.png"
     if p.is_file():
-        rep.figure(p, "Best objective against iterations (left) and function evaluations (right)")
+        rep.figure(p, "Best objective against iterations (left), function evaluations (middle) and simulation "
+                      "time (right, where it is known)")
     return rep.write()
+
+
+def _hours(rec: dict, field: str = "sim_s") -> str:
+    """A run's simulation time in worker-hours, as a table cell: "-" where it is not known, and the first
+    iteration counted where that is not the first."""
+    if rec.get(field) is None:
+        return "-"
+    k = rec["sim_from_iteration"]
+    return fmt(rec[field] / 3600, 3) + (f" (iterations {k}-{rec['n_iter']})" if k > 1 else "")
+
+
+def simulation_time(res: dict) -> str:
+    """What the runs' simulation time says (the report's last two columns), against the wall time their
+    checkpoints count."""
+    runs = res.get("runs", {})
+    text = ("Simulation time: each mission's share of its batch's simulation time as the store keeps it (seconds "
+            "of one worker), summed over the missions a run asked for the first time (a design visited again is a "
+            "lookup), so it is the same however the wall-clock budget cut the runs; the shared initial population "
+            "counts in both. ")
+    parts = []
+    for name in RUNS:
+        r = runs.get(name)
+        if r is None:
+            continue
+        if r.get("sim_s") is None:
+            parts.append(f"{LABELS[name]}: not counted yet (the count begins with its next iteration)")
+            continue
+        n, k = r["missions_simulated"], r["sim_from_iteration"]
+        part = (f"{LABELS[name]} {fmt(r['sim_s'] / 3600, 3)} worker-h for {n} missions "
+                + (f"of its iterations {k}-{r['n_iter']} " if k > 1 else "")
+                + f"({fmt(r['sim_s'] / max(n, 1), 3)} s a mission)")
+        if "sim_s_with_dataset" in r:
+            part += (f", {fmt(r['sim_s_with_dataset'] / 3600, 3)} with the data set's {res['n_dataset']} "
+                     f"({fmt(res['dataset_sim_s'] / 3600, 3)})")
+        parts.append(part)
+    if any(r.get("sim_from_iteration", 1) > 1 or r.get("sim_s") is None for r in runs.values()):
+        parts.append("a run's iterations before its count began could not be replayed against the store (a design "
+                     "of theirs is not in it, such as missions lost with a machine before the store was saved), "
+                     "so their simulation time is not known")
+    walls = [f"{LABELS[n]} {runs[n]['wall_s'] / 60:.1f} min" for n in RUNS if n in runs]
+    return (text + "; ".join(parts) + ". The wall time the checkpoints count (" + ", ".join(walls) + ") is not "
+            "compared: it leaves out the part of an iteration a budget cut, which the next run then read from the "
+            "store, and it varies with the workers and the machine.")
 
 
 def _pace(res: dict, sc) -> str:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import studies
-from studies.common import SCALES, Budget, Workspace, read_json
+from studies.common import SCALES, Budget, Workspace, fmt, read_json
 from tnmjx.cli import main as tnmjx_main
 from tnmjx.errors import DesignError
 from tnmjx.evaluate import Store
@@ -422,6 +422,7 @@ def test_compare_resumed_after_budget_equals_uninterrupted(pipeline, tmp_path):
     src, _ = pipeline
     ref = read_json(_ws(src).study_dir("compare") / "results.json")
     key = lambda h: [(e["iteration"], e["best_f"], e["best_v"], e["n_evals"]) for e in h]  # noqa: E731
+    sim = lambda r: ([e["sim_s"] for e in r["history"]], r["missions_simulated"], r["sim_from_iteration"])  # noqa: E731
     both_cut = 0
     for n in (2, 5, 8, 11):
         ws = _ready_to_compare(src, tmp_path / f"cut{n}")
@@ -440,7 +441,84 @@ def test_compare_resumed_after_budget_equals_uninterrupted(pipeline, tmp_path):
         assert done["complete"]
         for name in ("integer", "gnn"):
             assert key(done["runs"][name]["history"]) == key(ref["runs"][name]["history"])
+            # the simulation time: the store's (copied) shares of the missions each iteration asked for first,
+            # the same however the budget cut the run
+            assert sim(done["runs"][name]) == sim(ref["runs"][name])
     assert both_cut >= 1  # some cut stopped both runs part-way
+
+
+def test_compare_simulation_time_counts_each_runs_new_missions_and_is_replayed_where_missing(pipeline, tmp_path):
+    """Per iteration, a run's simulation time is the stored share of the missions it asked for the first time:
+    the initial population's are all new, each later iteration's are the missions the store holds for its
+    new designs; a run without its count (from before it was kept) is replayed against the store to the same
+    figures; one whose store lost an early mission is counted from its next iteration on, and says so."""
+    import shutil
+    import sqlite3
+
+    from studies import compare as cmp
+    from tnmjx.evaluate.keys import key_of
+    from tnmjx.optimize import MDPSOParams
+    from tnmjx.optimize.encodings import designs_of
+
+    src, _ = pipeline
+    ref = read_json(_ws(src).study_dir("compare") / "results.json")
+    sc = SCALES["smoke"]
+    with sqlite3.connect(_ws(src).store_path) as con:
+        share = dict(con.execute("SELECT key, wall_time FROM evaluations"))
+    for name in ("integer", "gnn"):
+        r = ref["runs"][name]
+        assert r["sim_from_iteration"] == 1 and 0 < r["missions_simulated"] <= r["n_evals"]
+        sims = [e["sim_s"] for e in r["history"]]
+        assert all(b >= a for a, b in zip(sims, sims[1:], strict=False)) and sims[-1] == pytest.approx(r["sim_s"])
+    # iteration 1: the seeded initial population, every mission new to each run
+    ws = _ws(src)
+    problem = cmp._problem(ws, "integer", None)
+    x0, combos = problem.initial(sc.pop, sc.seed, MDPSOParams.constrained(pop_size=sc.pop).sampler)
+    ev = ws.evaluator()
+    try:
+        keys = [key_of(d, ev.scenario, ev.config.sim) for d in designs_of(x0[:, :17], combos)]
+    finally:
+        ev.close()
+    first = sum(share[k] for k in set(keys))
+    for name in ("integer", "gnn"):
+        assert ref["runs"][name]["history"][0]["sim_s"] == pytest.approx(first, rel=1e-12)
+    assert ref["runs"]["gnn"]["sim_s_with_dataset"] == pytest.approx(ref["runs"]["gnn"]["sim_s"] + ref["dataset_sim_s"])
+    survey = read_json(_ws(src).study_dir("survey") / "results.json")
+    assert ref["dataset_sim_s"] == pytest.approx(sum(r["wall_time"] for r in survey["rows"]))
+    report = (_ws(src).study_dir("compare") / "report.md").read_text()
+    assert "simulation, worker-h" in report and "asked for the first time" in report
+    assert f"integer-coded MDPSO {fmt(ref['runs']['integer']['sim_s'] / 3600, 3)} worker-h for" in report
+
+    # without its counts (a comparison from before they were kept), a run again replays both runs to the same
+    wr = _ws(tmp_path / "replayed")
+    shutil.copytree(_ws(src).results, wr.results)
+    for p in wr.state_dir.glob("cost_*.npz"):
+        p.unlink()
+    again = studies.module("compare").run(wr, Budget())
+    for name in ("integer", "gnn"):
+        for k in ("sim_s", "missions_simulated", "sim_from_iteration"):
+            assert again["runs"][name][k] == ref["runs"][name][k], (name, k)
+        assert cmp.Cost.load(cmp.cost_path(wr, name)).n_iter == ref["runs"][name]["n_iter"]
+
+    # a store that lost an initial mission: a run cut short, its count gone, is counted from its next iteration
+    for k in range(3, 30):
+        base = _ready_to_compare(src, tmp_path / f"lost{k}")
+        wl = Workspace(dataclasses_replace(sc, max_iter=4), base.results, base.renders, progress=False)
+        cut = studies.module("compare").run(wl, StopAfter(k))
+        if cut["runs"].get("integer", {}).get("n_iter", 0) >= 2 and not cut["runs"]["integer"]["done"]:
+            break
+    at = cut["runs"]["integer"]["n_iter"]
+    cmp.cost_path(wl, "integer").unlink()
+    with sqlite3.connect(wl.store_path) as con:
+        con.execute("DELETE FROM evaluations WHERE key = ?", (keys[0],))
+    done = studies.module("compare").run(wl, Budget())
+    r = done["runs"]["integer"]
+    assert done["complete"] and r["n_iter"] > at, (at, r["n_iter"])
+    assert r["sim_from_iteration"] == at + 1 and "sim_s_with_dataset" not in r
+    assert all("sim_s" not in e for e in r["history"][:at]) and all("sim_s" in e for e in r["history"][at:])
+    assert done["runs"]["gnn"]["sim_from_iteration"] == 1  # its own count was kept
+    report = (wl.study_dir("compare") / "report.md").read_text()
+    assert f"of its iterations {at + 1}-{r['n_iter']}" in report and "could not be replayed" in report
 
 
 def test_compare_stopped_before_its_checkpoints_move_on_still_reports_where_they_stand(pipeline, tmp_path):
