@@ -362,11 +362,12 @@ def _with_cost(rec: dict, cost: Cost) -> dict:
     ``cost`` describes its iterations; else without."""
     history = [{k: v for k, v in e.items() if k != "sim_s"} for e in rec["history"]]
     out = {k: v for k, v in rec.items() if k not in ("sim_s", "missions_simulated", "sim_from_iteration")}
-    if cost.fits([e["best_f"] for e in history]) and cost.best_f:
-        for e, s in zip(history[cost.start:], np.cumsum(cost.sim_s).tolist(), strict=True):
-            e["sim_s"] = s
-        out.update(sim_s=float(sum(cost.sim_s)), missions_simulated=int(sum(cost.missions)),
-                   sim_from_iteration=cost.start + 1)
+    if cost.fits([e["best_f"] for e in history]):
+        out["sim_from_iteration"] = cost.start + 1
+        if cost.best_f:
+            for e, s in zip(history[cost.start:], np.cumsum(cost.sim_s).tolist(), strict=True):
+                e["sim_s"] = s
+            out.update(sim_s=float(sum(cost.sim_s)), missions_simulated=int(sum(cost.missions)))
     return {**out, "history": history}
 
 
@@ -512,7 +513,7 @@ def _with_dataset(run: str, rec: dict, data: tuple[int, float]) -> dict:
     if run != "gnn":
         return rec
     out = {**rec, "n_evals_with_dataset": rec["n_evals"] + data[0]}
-    if rec.get("sim_from_iteration") == 1:  # every iteration counted
+    if rec.get("sim_from_iteration") == 1 and "sim_s" in rec:  # every iteration counted
         out["sim_s_with_dataset"] = rec["sim_s"] + data[1]
     return out
 
@@ -660,8 +661,13 @@ def simulation_time(res: dict) -> str:
         r = runs.get(name)
         if r is None:
             continue
+        if "sim_from_iteration" not in r:
+            parts.append(f"{LABELS[name]}: not counted (results from before the count was kept; the comparison's "
+                         "next run counts it)")
+            continue
         if r.get("sim_s") is None:
-            parts.append(f"{LABELS[name]}: not counted yet (the count begins with its next iteration)")
+            parts.append(f"{LABELS[name]}: not counted yet (the count begins with its iteration "
+                         f"{r['sim_from_iteration']})")
             continue
         n, k = r["missions_simulated"], r["sim_from_iteration"]
         part = (f"{LABELS[name]} {fmt(r['sim_s'] / 3600, 3)} worker-h for {n} missions "
@@ -671,7 +677,7 @@ def simulation_time(res: dict) -> str:
             part += (f", {fmt(r['sim_s_with_dataset'] / 3600, 3)} with the data set's {res['n_dataset']} "
                      f"({fmt(res['dataset_sim_s'] / 3600, 3)})")
         parts.append(part)
-    if any(r.get("sim_from_iteration", 1) > 1 or r.get("sim_s") is None for r in runs.values()):
+    if any(r.get("sim_from_iteration", 1) > 1 for r in runs.values()):
         parts.append("a run's iterations before its count began could not be replayed against the store (a design "
                      "of theirs is not in it, such as missions lost with a machine before the store was saved), "
                      "so their simulation time is not known")

@@ -519,6 +519,11 @@ def test_compare_simulation_time_counts_each_runs_new_missions_and_is_replayed_w
     assert done["runs"]["gnn"]["sim_from_iteration"] == 1  # its own count was kept
     report = (wl.study_dir("compare") / "report.md").read_text()
     assert f"of its iterations {at + 1}-{r['n_iter']}" in report and "could not be replayed" in report
+    # results written before the count was kept (a report without a run) say so, and what counts it
+    old = {n: {k: v for k, v in r.items() if not k.startswith(("sim_", "missions_"))} for n, r in ref["runs"].items()}
+    text = cmp.simulation_time({**ref, "runs": old})
+    assert text.count("not counted (results from before the count was kept") == 2
+    assert "could not be replayed" not in text
 
 
 def test_compare_stopped_before_its_checkpoints_move_on_still_reports_where_they_stand(pipeline, tmp_path):
