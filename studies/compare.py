@@ -541,6 +541,11 @@ def _result(ws: Workspace, runs: dict, beta: float, beta_source: str, data: tupl
             "pop": sc.pop, "max_iter": sc.max_iter}
 
 
+def _timed(runs: dict) -> bool:
+    """Whether every run's simulation time is known (from some iteration on): the plot's third panel."""
+    return bool(runs) and all("sim_s" in r for r in runs.values())
+
+
 def plot(ws: Workspace) -> list[Path]:
     """Best objective against iterations and against function evaluations, both runs."""
     plt = pyplot()
@@ -549,7 +554,7 @@ def plot(ws: Workspace) -> list[Path]:
     runs = res.get("runs", {})
     if not runs:
         return []
-    timed = all("sim_s" in r for r in runs.values())  # the simulation time is known (from some iteration on)
+    timed = _timed(runs)
     most = max([r.get("sim_s_with_dataset", r.get("sim_s", 0.0)) for r in runs.values()], default=0.0)
     unit, per = next((u for u in (("hours", 3600.0), ("minutes", 60.0)) if most >= 2 * u[1]), ("seconds", 1.0))
     fig, axes = plt.subplots(1, 3 if timed else 2, figsize=(16 if timed else 11, 3.8))
@@ -635,7 +640,8 @@ def report(ws: Workspace, started: float | None = None) -> Path:
     p = ws.study_dir(NAME) / "convergence.png"
     if p.is_file():
         rep.figure(p, "Best objective against iterations (left), function evaluations (middle) and simulation "
-                      "time (right, where it is known)")
+                      "time (right)" if _timed(runs) else "Best objective against iterations (left) and function "
+                      "evaluations (right)")
     return rep.write()
 
 
