@@ -447,6 +447,24 @@ def test_compare_resumed_after_budget_equals_uninterrupted(pipeline, tmp_path):
     assert both_cut >= 1  # some cut stopped both runs part-way
 
 
+def test_simulation_cost_counts_a_mission_once_per_run_and_survives_a_reload(tmp_path, capsys):
+    from studies.compare import Cost
+
+    k = lambda i: f"{i:016x}" + "0" * 48  # noqa: E731  (an evaluation key's shape: 64 hex digits)
+    cost = Cost(start=2)
+    cost.add({k(1): 10.0, k(2): 20.0}, 0.5)
+    cost.add({k(2): 20.0, k(3): 5.0}, 0.4)  # k(2) again: a store lookup, not counted twice
+    assert (cost.missions, cost.sim_s, cost.n_iter) == ([2, 1], [30.0, 5.0], 4)
+    assert cost.fits([9.0, 8.0, 0.5, 0.4]) and not cost.fits([9.0, 0.5, 0.4]) and not cost.fits([9.0, 8.0, 0.5, 0.3])
+    path = tmp_path / "cost_integer.npz"
+    cost.save(path)
+    back = Cost.load(path)
+    assert back == cost and back.fits([1.0, 1.0, 0.5, 0.4])
+    path.write_bytes(b"not a numpy file")
+    assert Cost.load(path) is None and "unreadable" in capsys.readouterr().err
+    assert Cost.load(tmp_path / "missing.npz") is None
+
+
 def test_compare_simulation_time_counts_each_runs_new_missions_and_is_replayed_where_missing(pipeline, tmp_path):
     """Per iteration, a run's simulation time is the stored share of the missions it asked for the first time:
     the initial population's are all new, each later iteration's are the missions the store holds for its
