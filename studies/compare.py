@@ -651,7 +651,11 @@ def _hours(rec: dict, field: str = "sim_s") -> str:
     if rec.get(field) is None:
         return "-"
     k = rec["sim_from_iteration"]
-    return fmt(rec[field] / 3600, 3) + (f" (iterations {k}-{rec['n_iter']})" if k > 1 else "")
+    return fmt(rec[field] / 3600, 3) + (f" ({_span(k, rec['n_iter'])})" if k > 1 else "")
+
+
+def _span(first: int, last: int) -> str:
+    return f"iteration {last}" if first == last else f"iterations {first}-{last}"
 
 
 def simulation_time(res: dict) -> str:
@@ -677,7 +681,7 @@ def simulation_time(res: dict) -> str:
             continue
         n, k = r["missions_simulated"], r["sim_from_iteration"]
         part = (f"{LABELS[name]} {fmt(r['sim_s'] / 3600, 3)} worker-h for {n} missions "
-                + (f"of its iterations {k}-{r['n_iter']} " if k > 1 else "")
+                + (f"of its {_span(k, r['n_iter'])} " if k > 1 else "")
                 + f"({fmt(r['sim_s'] / max(n, 1), 3)} s a mission)")
         if "sim_s_with_dataset" in r:
             part += (f", {fmt(r['sim_s_with_dataset'] / 3600, 3)} with the data set's {res['n_dataset']} "
