@@ -196,6 +196,8 @@ def test_resume_analytic_and_checkpoint_is_open_format(tmp_path):
         meta = json.loads(d["meta"].tobytes())
         assert d["x"].shape == (12, 9)
     assert meta["params"]["pop_size"] == 12 and len(meta["history"]) == 20
+    assert (tmp_path / "c.npz").stat().st_mode & 0o777 == 0o644  # readable by others, like the store
+    assert not list(tmp_path.glob("*.tmp"))  # the temporary file was renamed, not left behind
     other = Space((Real("a", 0, 1),))
     from tnmjx.optimize import AnalyticProblem
 

@@ -77,6 +77,7 @@ def save_checkpoint(
             fh.write(buf.getvalue())
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, 0o644)  # mkstemp makes 0600; a checkpoint is a shareable result file
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
