@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
-import tempfile
 import time
 from pathlib import Path
 
@@ -19,6 +17,7 @@ import mujoco
 import numpy as np
 
 from tnmjx.design import SHAPES, NetShape
+from tnmjx.fileio import write_atomic
 from tnmjx.model.config import ModelConfig
 from tnmjx.model.fields import ShapeModel, build_shape
 from tnmjx.model.generator import nominal_design
@@ -41,20 +40,6 @@ class ShapeReport:
     mjx_ok: bool
     mjx_step_finite: bool | None
     seconds: float
-
-
-def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def check_shape_model(sm: ShapeModel, *, mjx_step: bool = False) -> ShapeReport:

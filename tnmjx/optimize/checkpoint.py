@@ -7,8 +7,9 @@ hyper-parameters, the search space's fingerprint, the problem's name and the
 history.  Floats round-trip exactly (JSON writes the shortest repr, and
 ``Infinity`` for inf), so a resumed run reproduces the uninterrupted one.
 
-Writing goes to a temporary file in the same directory followed by
-:func:`os.replace`, so a crash mid-write leaves the previous checkpoint.
+Writing goes through :func:`tnmjx.fileio.write_atomic` (a temporary file in
+the same directory, then :func:`os.replace`), so a crash mid-write leaves the
+previous checkpoint.
 """
 
 from __future__ import annotations
@@ -16,8 +17,6 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
-import os
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -25,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from tnmjx.errors import DesignError
+from tnmjx.fileio import write_atomic
 from tnmjx.optimize.mdpso import ARRAY_FIELDS, IterationRecord, MDPSOParams, MDPSOState
 from tnmjx.optimize.space import Space
 
@@ -70,19 +70,7 @@ def save_checkpoint(
     arrays["meta"] = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
     buf = io.BytesIO()
     np.savez(buf, **arrays)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(buf.getvalue())
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)  # mkstemp makes 0600; a checkpoint is a shareable result file
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_atomic(path, buf.getvalue())
     return path
 
 

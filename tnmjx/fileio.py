@@ -1,0 +1,34 @@
+"""Atomic file writes shared by the model writer and the optimizer checkpoints.
+
+A file is written to a temporary file in its own directory, flushed to disk
+and renamed over the target with :func:`os.replace`, so a crash mid-write
+leaves the previous file whole.  The temporary file from :func:`tempfile.mkstemp`
+is created with mode 0600; it is set to 0644 before the rename, since these
+files are results meant to be shared.  The standard library has no atomic
+write, hence this small helper.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+
+def write_atomic(path: Path | str, data: str | bytes) -> Path:
+    """Write ``data`` (text as UTF-8, or bytes) to ``path`` atomically, with mode 0644."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    raw = data.encode("utf-8") if isinstance(data, str) else data
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(raw)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
