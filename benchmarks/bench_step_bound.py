@@ -5,7 +5,8 @@ Each design steps at ``tnmjx.sim.mission.stable_timestep`` (times the fidelity's
 This computes that bound for the baseline design at the thread radii r_thread = 0.5, 1.0 and 1.5 mm
 (:func:`stable_timestep` is the one definition), then reads the paper evaluation store (read-only) for the medians
 the README quotes: the survey's missions (the first ``--n-dataset`` rows) and the comparison's (the
-rest).  Nothing is simulated; it takes seconds.
+rest), and the comparison's mean wall time a mission by N_k and n_sub (physics steps per control
+period, from the store's batches table).  Nothing is simulated; it takes seconds.
 
     python benchmarks/bench_step_bound.py [--store studies/results/state/paper/store.db]
 
@@ -72,6 +73,23 @@ def store_medians(path: Path, n_dataset: int) -> dict:
     return out
 
 
+def store_by_n_sub(path: Path, n_dataset: int, min_missions: int = 5) -> list[dict]:
+    """The comparison's missions grouped by N_k and n_sub: count, mean and median wall time a mission."""
+    with sqlite3.connect(f"file:{path}?mode=ro", uri=True) as con:
+        rows = con.execute("SELECT e.N_k, b.n_sub, e.wall_time FROM evaluations e JOIN batches b USING (batch_id) "
+                           "WHERE e.rowid > ?", (n_dataset,)).fetchall()
+    groups: dict[tuple[int, int], list[float]] = {}
+    for nk, n_sub, wall in rows:
+        groups.setdefault((int(nk), int(n_sub)), []).append(float(wall))
+    out = []
+    for (nk, n_sub), walls in sorted(groups.items()):
+        if len(walls) >= min_missions:
+            out.append({"N_k": nk, "n_sub": n_sub, "missions": len(walls), "mean_wall_s": float(np.mean(walls)),
+                        "median_wall_s": float(np.median(walls))})
+            print(f"compare N_k {nk} n_sub {n_sub}: {len(walls)} missions, mean {np.mean(walls):.1f} s")
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--store", type=Path, default=Path("studies/results/state/paper/store.db"))
@@ -83,7 +101,8 @@ def main() -> int:
     data = {"baseline_step_bound": step_bound()}
     if args.store.is_file():
         data["paper_store"] = {"path": str(args.store), "n_dataset": args.n_dataset,
-                               **store_medians(args.store, args.n_dataset)}
+                               **store_medians(args.store, args.n_dataset),
+                               "compare_by_N_k_n_sub": store_by_n_sub(args.store, args.n_dataset)}
     write_result(args.out, data)
     return 0
 
