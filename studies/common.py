@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from tnmjx.errors import DesignError
+from tnmjx.fileio import write_atomic
 
 #: why an unfinished study's report says it stopped, where the run did not write the report itself
 STOPPED_UNREPORTED = ("The run did not write this report (it was stopped by a signal or it crashed, or it is "
@@ -234,11 +235,7 @@ def write_json(path: Path, data: Any) -> Path:
     text = json.dumps(jsonable(data), indent=1, sort_keys=True)
     if path.is_file() and path.read_text() == text:
         return path
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-    return path
+    return write_atomic(path, text)
 
 
 def read_json(path: Path) -> Any:
@@ -358,10 +355,7 @@ class Report:
 
     def write(self) -> Path:
         path = self.ws.study_dir(self.study) / "report.md"
-        tmp = path.with_name("report.md.tmp")
-        tmp.write_text("\n".join(self.lines).rstrip() + "\n")
-        os.replace(tmp, path)
-        return path
+        return write_atomic(path, "\n".join(self.lines).rstrip() + "\n")
 
 
 def store_throughput(batches: list[dict], gap_s: float = 600.0) -> dict:
@@ -568,11 +562,7 @@ def write_index(results: Path) -> Path:
             lines.append(f"| {study} | {scale} | {state} | {res.get('progress', '')} | "
                          f"[report]({study}/{scale}/report.md) |")
     out = results / "README.md"
-    results.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name("README.md.tmp")
-    tmp.write_text("\n".join(lines) + "\n")
-    os.replace(tmp, out)
-    return out
+    return write_atomic(out, "\n".join(lines) + "\n")
 
 
 # ---------------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""Atomic file writes shared by the model writer and the optimizer checkpoints.
+"""Atomic file writes shared by every writer of results: models, checkpoints, data sets, reports.
 
 A file is written to a temporary file in its own directory, flushed to disk
 and renamed over the target with :func:`os.replace`, so a crash mid-write

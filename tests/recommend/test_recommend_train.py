@@ -188,3 +188,31 @@ def test_cli_train(synthetic_dataset, tmp_path, capsys):
     m = load_model(tmp_path / "run" / "best.pt")
     assert m.metadata["train_config"]["lambda_cycle"] == 0.5
     assert "best epoch" in capsys.readouterr().out
+
+
+def test_checkpoint_and_dataset_writes_are_atomic(trained, synthetic_dataset, tmp_path, monkeypatch):
+    """A failed write (the final rename) leaves the old checkpoint and data set whole and no stray file."""
+    import os
+
+    from tnmjx.recommend import load_dataset, save_dataset
+
+    res, _ = trained
+    ds = synthetic_dataset.subset(np.arange(6))
+    pt = save_model(tmp_path / "m.pt", res.model)
+    npz = save_dataset(tmp_path / "ds", ds)
+    old = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    assert set(old) == {"m.pt", "ds.npz", "ds.json"}
+
+    def fail(*_a, **_k):
+        raise OSError("disk gone")
+
+    with monkeypatch.context() as m:
+        m.setattr(os, "replace", fail)
+        with pytest.raises(OSError, match="disk gone"):
+            save_model(pt, res.model)
+        with pytest.raises(OSError, match="disk gone"):
+            save_dataset(tmp_path / "ds", synthetic_dataset.subset(np.arange(4)))
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == old
+    assert load_dataset(npz).f.shape == ds.f.shape
+    for p in tmp_path.iterdir():
+        assert p.stat().st_mode & 0o777 == 0o644, p.name

@@ -10,7 +10,7 @@ raises :class:`~tnmjx.errors.DesignError` naming what is wrong.
 from __future__ import annotations
 
 import dataclasses
-import os
+import io
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -19,6 +19,7 @@ import numpy as np
 import torch
 
 from tnmjx.errors import DesignError
+from tnmjx.fileio import write_atomic
 from tnmjx.recommend.model import EdgeFlowNet, ModelConfig
 
 FORMAT = "tnmjx.recommend/edgeflow"
@@ -115,10 +116,9 @@ def save_model(path: str | Path, model: TrainedModel) -> Path:
         "f_scale": float(model.f_scale),
         "metadata": dict(model.metadata),
     }
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(blob, tmp)
-    os.replace(tmp, path)
-    return path
+    buf = io.BytesIO()
+    torch.save(blob, buf)
+    return write_atomic(path, buf.getvalue())
 
 
 def _fail(path, message: str) -> DesignError:

@@ -23,8 +23,8 @@ as scenario, fidelity and beta).
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
-import os
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -33,6 +33,7 @@ import numpy as np
 
 from tnmjx.design import Design, variables
 from tnmjx.errors import DesignError
+from tnmjx.fileio import write_atomic
 
 #: (nodes (M,) int 0-based, X (M, n_x) normalised) -> f (M,) or (f (M,), v (M,)).
 Objective = Callable[[np.ndarray, np.ndarray], Any]
@@ -131,13 +132,10 @@ def _jsonable(meta: Mapping[str, Any]) -> dict:
 def save_dataset(path: str | Path, ds: SubgraphDataset) -> Path:
     """Write ``ds`` atomically as ``<path>.npz`` + ``<path>.json``; returns the .npz path."""
     npz, js = _paths(path)
-    npz.parent.mkdir(parents=True, exist_ok=True)
-    tmp = npz.with_name(npz.stem + ".tmp.npz")
-    np.savez(tmp, nodes=ds.nodes, x=ds.x, f=ds.f, v=ds.v, done=ds.done, features=ds.features)
-    tmp_js = js.with_name(js.stem + ".tmp.json")
-    tmp_js.write_text(json.dumps(_jsonable(ds.metadata), indent=1, sort_keys=True))
-    os.replace(tmp, npz)
-    os.replace(tmp_js, js)
+    buf = io.BytesIO()
+    np.savez(buf, nodes=ds.nodes, x=ds.x, f=ds.f, v=ds.v, done=ds.done, features=ds.features)
+    write_atomic(npz, buf.getvalue())
+    write_atomic(js, json.dumps(_jsonable(ds.metadata), indent=1, sort_keys=True))
     return npz
 
 
