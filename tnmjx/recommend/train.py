@@ -30,6 +30,7 @@ import numpy as np
 import torch
 
 from tnmjx.errors import DesignError
+from tnmjx.fileio import write_atomic
 from tnmjx.recommend.checkpoint import TrainedModel, save_model
 from tnmjx.recommend.dataset import SubgraphDataset
 from tnmjx.recommend.model import EdgeFlowNet, ModelConfig
@@ -337,7 +338,7 @@ def train(
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         ckpt = save_model(out / "best.pt", model)
-        (out / "history.json").write_text(json.dumps(
+        write_atomic(out / "history.json", json.dumps(
             _plain({"history": history, "best_epoch": best_epoch, "best": best, "initial": initial}), indent=1))
         from tnmjx.recommend.plots import plot_history
 
