@@ -33,7 +33,6 @@ the third plot, with the data set's simulation time added for the GNN run.
 from __future__ import annotations
 
 import dataclasses
-import io
 import sys
 import time
 from pathlib import Path
@@ -58,7 +57,7 @@ from studies.common import (
     write_unreported,
 )
 from tnmjx.errors import BudgetExhausted, TnmjxError
-from tnmjx.fileio import write_atomic
+from tnmjx.fileio import savez_atomic
 
 NAME = "compare"
 RUNS = ("integer", "gnn")
@@ -279,11 +278,9 @@ class Cost:
         return len(best_f) == self.n_iter and self.best_f == [float(f) for f in best_f[self.start:]]
 
     def save(self, path: Path) -> None:
-        buf = io.BytesIO()
-        np.savez(buf, start=self.start, seen=np.array(sorted(self.seen), dtype=np.uint64),
+        savez_atomic(path, start=self.start, seen=np.array(sorted(self.seen), dtype=np.uint64),
                  best_f=np.array(self.best_f, float), missions=np.array(self.missions, np.int64),
                  sim_s=np.array(self.sim_s, float))
-        write_atomic(path, buf.getvalue())
 
     @classmethod
     def load(cls, path: Path) -> Cost | None:

@@ -10,9 +10,12 @@ write, hence this small helper.
 
 from __future__ import annotations
 
+import io
 import os
 import tempfile
 from pathlib import Path
+
+import numpy as np
 
 
 def write_atomic(path: Path | str, data: str | bytes) -> Path:
@@ -32,3 +35,10 @@ def write_atomic(path: Path | str, data: str | bytes) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def savez_atomic(path: Path | str, **arrays) -> Path:
+    """:func:`numpy.savez` of ``arrays`` to ``path``, written with :func:`write_atomic`."""
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return write_atomic(path, buf.getvalue())

@@ -7,7 +7,7 @@ hyper-parameters, the search space's fingerprint, the problem's name and the
 history.  Floats round-trip exactly (JSON writes the shortest repr, and
 ``Infinity`` for inf), so a resumed run reproduces the uninterrupted one.
 
-Writing goes through :func:`tnmjx.fileio.write_atomic` (a temporary file in
+Writing goes through :func:`tnmjx.fileio.savez_atomic` (a temporary file in
 the same directory, then :func:`os.replace`), so a crash mid-write leaves the
 previous checkpoint.
 """
@@ -15,7 +15,6 @@ previous checkpoint.
 from __future__ import annotations
 
 import dataclasses
-import io
 import json
 import time
 from pathlib import Path
@@ -24,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from tnmjx.errors import DesignError
-from tnmjx.fileio import write_atomic
+from tnmjx.fileio import savez_atomic
 from tnmjx.optimize.mdpso import ARRAY_FIELDS, IterationRecord, MDPSOParams, MDPSOState
 from tnmjx.optimize.space import Space
 
@@ -68,9 +67,7 @@ def save_checkpoint(
     }
     arrays = {name: np.asarray(getattr(state, name)) for name in ARRAY_FIELDS}
     arrays["meta"] = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
-    write_atomic(path, buf.getvalue())
+    savez_atomic(path, **arrays)
     return path
 
 

@@ -23,7 +23,6 @@ as scenario, fidelity and beta).
 from __future__ import annotations
 
 import dataclasses
-import io
 import json
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -33,7 +32,7 @@ import numpy as np
 
 from tnmjx.design import Design, variables
 from tnmjx.errors import DesignError
-from tnmjx.fileio import write_atomic
+from tnmjx.fileio import savez_atomic, write_atomic
 
 #: (nodes (M,) int 0-based, X (M, n_x) normalised) -> f (M,) or (f (M,), v (M,)).
 Objective = Callable[[np.ndarray, np.ndarray], Any]
@@ -132,9 +131,7 @@ def _jsonable(meta: Mapping[str, Any]) -> dict:
 def save_dataset(path: str | Path, ds: SubgraphDataset) -> Path:
     """Write ``ds`` atomically as ``<path>.npz`` + ``<path>.json``; returns the .npz path."""
     npz, js = _paths(path)
-    buf = io.BytesIO()
-    np.savez(buf, nodes=ds.nodes, x=ds.x, f=ds.f, v=ds.v, done=ds.done, features=ds.features)
-    write_atomic(npz, buf.getvalue())
+    savez_atomic(npz, nodes=ds.nodes, x=ds.x, f=ds.f, v=ds.v, done=ds.done, features=ds.features)
     write_atomic(js, json.dumps(_jsonable(ds.metadata), indent=1, sort_keys=True))
     return npz
 
