@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from tnmjx.errors import DesignError
-from tnmjx.fileio import write_atomic
+from tnmjx.fileio import savefig_atomic, write_atomic
 
 #: why an unfinished study's report says it stopped, where the run did not write the report itself
 STOPPED_UNREPORTED = ("The run did not write this report (it was stopped by a signal or it crashed, or it is "
@@ -581,7 +581,7 @@ def pyplot():
 def save_figure(fig, path: Path) -> Path:
     """Lay out, write (PNG, 120 dpi) and close a figure."""
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    savefig_atomic(fig, path, dpi=120)
     pyplot().close(fig)
     return Path(path)
 

@@ -1,4 +1,4 @@
-"""Atomic file writes shared by every writer of results: models, checkpoints, data sets, reports.
+"""Atomic file writes shared by every writer of results: models, checkpoints, data sets, reports, CSVs, figures.
 
 A file is written to a temporary file in its own directory, flushed to disk
 and renamed over the target with :func:`os.replace`, so a crash mid-write
@@ -10,9 +10,11 @@ write, hence this small helper.
 
 from __future__ import annotations
 
+import csv
 import io
 import os
 import tempfile
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -41,4 +43,19 @@ def savez_atomic(path: Path | str, **arrays) -> Path:
     """:func:`numpy.savez` of ``arrays`` to ``path``, written with :func:`write_atomic`."""
     buf = io.BytesIO()
     np.savez(buf, **arrays)
+    return write_atomic(path, buf.getvalue())
+
+
+def write_csv_atomic(path: Path | str, rows: Iterable[Sequence]) -> Path:
+    """Write ``rows`` (the header first) as CSV to ``path`` with :func:`write_atomic`."""
+    buf = io.StringIO(newline="")
+    csv.writer(buf).writerows(rows)
+    return write_atomic(path, buf.getvalue())
+
+
+def savefig_atomic(fig, path: Path | str, **kwargs) -> Path:
+    """``fig.savefig`` to ``path`` (format from its suffix), written with :func:`write_atomic`."""
+    path = Path(path)
+    buf = io.BytesIO()
+    fig.savefig(buf, format=kwargs.pop("format", path.suffix.lstrip(".") or "png"), **kwargs)
     return write_atomic(path, buf.getvalue())

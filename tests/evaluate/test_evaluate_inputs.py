@@ -65,12 +65,12 @@ def test_bad_header_and_unreadable_files(tmp_path):
         read_designs(p)
 
 
-def test_csv_round_trip_is_exact(tmp_path):
+def test_csv_round_trip_is_exact(tmp_path, crash_keeps_old):
     from tnmjx.design import baseline
     from tnmjx.evaluate import sample
 
     designs = sample(7, method="lhs", seed=3) + [baseline()]
-    write_designs(tmp_path / "d.csv", designs)
+    crash_keeps_old(tmp_path / "d.csv", lambda: write_designs(tmp_path / "d.csv", designs))
     assert read_designs(tmp_path / "d.csv") == designs
 
 

@@ -54,7 +54,7 @@ def test_grid():
         sample(4, method="halton")
 
 
-def test_cli_sample_evaluate_export(tmp_path):
+def test_cli_sample_evaluate_export(tmp_path, crash_keeps_old):
     pq = pytest.importorskip("pyarrow.parquet")
     designs_csv, db = tmp_path / "designs.csv", tmp_path / "study.db"
     # aiming offsets only: one physics step, so the 4 designs are one batch of 4
@@ -66,6 +66,7 @@ def test_cli_sample_evaluate_export(tmp_path):
             "--out", str(tmp_path / "results.csv")]
     assert _cli(argv) == 0
     assert _cli(argv) == 0  # resumed: all from the store
+    crash_keeps_old(tmp_path / "results.csv", lambda: _cli(argv))  # --out is written atomically
     with Store(db) as st:
         assert len(st) == 4 and len(st.batches()) == 1
     assert (tmp_path / "results.csv").read_text().count("\n") == 5

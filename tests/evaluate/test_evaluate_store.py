@@ -112,6 +112,18 @@ def test_export_parquet_and_csv(tmp_path):
     assert float(rows[0]["objective"]) == float(rows[0]["fuel"])  # fake outcomes succeed
 
 
+def test_export_is_atomic(tmp_path, crash_keeps_old):
+    """An export that fails part way (here its final rename) leaves the previous export whole."""
+    pq = pytest.importorskip("pyarrow.parquet")
+    with Store(tmp_path / "s.db") as st:
+        st.put_batch(_rows(aiming_variants(3)), settings_key="s", settings="{}")
+        out = tmp_path / "exports"
+        crash_keeps_old(out / "s.csv", lambda: st.export(out / "s.csv", "csv"))
+        crash_keeps_old(out / "s.parquet", lambda: st.export(out / "s.parquet", "parquet"))
+    assert (out / "s.csv").read_text().count("\n") == 4
+    assert pq.read_table(out / "s.parquet").num_rows == 3
+
+
 @pytest.mark.parametrize("kind", ["folder", "no_parent", "not_sqlite", "foreign_sqlite", "readonly_missing"])
 def test_unreadable_store_paths_are_rejected(tmp_path, kind):
     path = {"folder": tmp_path, "no_parent": tmp_path / "nope" / "s.db"}.get(kind, tmp_path / "s.db")

@@ -11,8 +11,6 @@ handler returns an exit code and raises :class:`~tnmjx.errors.TnmjxError`
 
 from __future__ import annotations
 
-import csv
-
 from tnmjx.errors import DesignError
 
 DEFAULT_STORE = "study.db"
@@ -49,12 +47,11 @@ def _cmd_evaluate(args) -> int:
         res = evaluate(designs, config=config, store=store)
         n_stored = len(store)
     if args.out is not None:
-        with open(args.out, "w", newline="") as fh:
-            w = csv.writer(fh)
-            names = list(res.row(0))
-            w.writerow(["index", *names])
-            for i in range(len(res)):
-                w.writerow([i, *(repr(v) if isinstance(v, float) else v for v in res.row(i).values())])
+        from tnmjx.fileio import write_csv_atomic
+
+        write_csv_atomic(args.out, [["index", *res.row(0)],
+                                    *([i, *(repr(v) if isinstance(v, float) else v for v in res.row(i).values())]
+                                      for i in range(len(res)))])
     n_reused = int(res.cached.sum())
     print(f"{len(res)} designs: {res.simulated} simulated, {n_reused} from the store, "
           f"{len(res) - n_reused - res.simulated} duplicates; {int(res.success.sum())} successful captures")

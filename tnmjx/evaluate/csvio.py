@@ -20,6 +20,7 @@ from pathlib import Path
 
 from tnmjx.design import Design, catalogue, variables
 from tnmjx.errors import DesignError
+from tnmjx.fileio import write_csv_atomic
 
 COMBINATION = "combination"
 EXEMPT = "bounds_exempt"
@@ -135,11 +136,10 @@ def write_designs(path: str | Path, designs: Sequence[Design]) -> None:
     """Write ``designs`` as CSV (``bounds_exempt`` only when some design has exemptions)."""
     designs = list(designs)
     exempt = any(d.bounds_exempt for d in designs)
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow([*COLUMNS, EXEMPT] if exempt else list(COLUMNS))
-        for d in designs:
-            row = [str(d.combination), *(repr(v) for v in d.x)]
-            if exempt:
-                row.append(";".join(sorted(d.bounds_exempt)))
-            w.writerow(row)
+    rows = [[*COLUMNS, EXEMPT] if exempt else list(COLUMNS)]
+    for d in designs:
+        row = [str(d.combination), *(repr(v) for v in d.x)]
+        if exempt:
+            row.append(";".join(sorted(d.bounds_exempt)))
+        rows.append(row)
+    write_csv_atomic(path, rows)

@@ -29,7 +29,6 @@ SQLite stores NaN as NULL; reads turn NULL back into NaN.
 
 from __future__ import annotations
 
-import csv
 import json
 import sqlite3
 import time
@@ -40,6 +39,7 @@ import numpy as np
 from tnmjx.design import catalogue, variables
 from tnmjx.errors import DesignError, TnmjxError
 from tnmjx.evaluate.objective import ObjectiveConfig, objective, violation
+from tnmjx.fileio import write_atomic, write_csv_atomic
 
 FORMAT = "tnmjx-evaluations"
 SCHEMA_VERSION = 1
@@ -300,11 +300,7 @@ class Store:
         cols = self.table(objective_config)
         n = len(cols["key"])
         if fmt == "csv":
-            with out.open("w", newline="") as fh:
-                w = csv.writer(fh)
-                w.writerow(list(cols))
-                for i in range(n):
-                    w.writerow([_csv(cols[c][i]) for c in cols])
+            write_csv_atomic(out, [list(cols), *([_csv(cols[c][i]) for c in cols] for i in range(n))])
             return n
         try:
             import pyarrow as pa
@@ -317,7 +313,9 @@ class Store:
             t = "BOOL" if c in _BOOL else types.get(c, "REAL" if c in ("objective", "violation") else "TEXT")
             pa_type = {"REAL": pa.float64(), "INTEGER": pa.int64(), "TEXT": pa.string(), "BOOL": pa.bool_()}[t]
             arrays[c] = pa.array(values, type=pa_type)
-        pq.write_table(pa.table(arrays), out)
+        buf = pa.BufferOutputStream()
+        pq.write_table(pa.table(arrays), buf)
+        write_atomic(out, buf.getvalue().to_pybytes())
         return n
 
 

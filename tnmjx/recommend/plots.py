@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
+from tnmjx.fileio import savefig_atomic
+
 
 def plot_history(history: Sequence[dict], path: str | Path, *, best_epoch: int | None = None,
                  title: str | None = None) -> Path:
@@ -39,6 +41,6 @@ def plot_history(history: Sequence[dict], path: str | Path, *, best_epoch: int |
         fig.suptitle(title)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
+    savefig_atomic(fig, path, dpi=90)
     plt.close(fig)
     return path

@@ -1,0 +1,40 @@
+"""Fixtures shared by the test folders."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+
+def _files(d):
+    return sorted(p.name for p in d.rglob("*") if p.is_file())
+
+
+@pytest.fixture
+def crash_keeps_old(monkeypatch):
+    """``check(target, write)``: ``write()`` over an existing ``target`` with the final rename failing
+    (a crash mid-write) keeps the old bytes and leaves no stray file in ``target``'s folder; a second,
+    working ``write()`` replaces it with mode 0644.  A writer that writes in place, or leaves its
+    temporary file behind, fails it."""
+
+    def check(target, write):
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_bytes(b"old contents")
+        before = _files(target.parent)
+
+        def fail(*_a, **_k):
+            raise OSError("disk gone")
+
+        with monkeypatch.context() as m:
+            m.setattr(os, "replace", fail)
+            with pytest.raises(OSError, match="disk gone"):
+                write()
+        assert target.read_bytes() == b"old contents"
+        assert _files(target.parent) == before, "no temporary file left behind"
+        write()
+        assert target.read_bytes() != b"old contents"
+        assert target.stat().st_mode & 0o777 == 0o644
+        assert _files(target.parent) == before
+
+    return check
