@@ -1,4 +1,5 @@
-"""Atomic file writes shared by every writer of results: models, checkpoints, data sets, reports, CSVs, figures.
+"""Atomic file writes shared by every writer of results: models, checkpoints, data sets, reports, CSVs,
+figures, frames and videos.
 
 A file is written to a temporary file in its own directory, flushed to disk
 and renamed over the target with :func:`os.replace`, so a crash mid-write
@@ -14,28 +15,40 @@ import csv
 import io
 import os
 import tempfile
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
 
-def write_atomic(path: Path | str, data: str | bytes) -> Path:
-    """Write ``data`` (text as UTF-8, or bytes) to ``path`` atomically, with mode 0644."""
+@contextmanager
+def atomic_path(path: Path | str) -> Iterator[Path]:
+    """A temporary path beside ``path`` for a writer that takes a file name (ffmpeg, PIL): when the block
+    ends without error the file is flushed, set to mode 0644 and renamed over ``path``; otherwise removed.
+
+    The temporary name keeps ``path``'s suffix (``capture.mp4.<random>.tmp.mp4``) so that writers which
+    choose the format from it still do."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    raw = data.encode("utf-8") if isinstance(data, str) else data
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp" + path.suffix, dir=path.parent)
+    os.close(fd)
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(raw)
-            fh.flush()
+        yield Path(tmp)
+        with open(tmp, "rb+") as fh:
             os.fsync(fh.fileno())
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def write_atomic(path: Path | str, data: str | bytes) -> Path:
+    """Write ``data`` (text as UTF-8, or bytes) to ``path`` atomically, with mode 0644."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data.encode("utf-8") if isinstance(data, str) else data)
     return path
 
 

@@ -7,6 +7,9 @@ Both write PNG key frames (t = 0, 10, 18, 25 s and the end of the mission by
 default, each the nearest recorded frame) and an H.264 mp4 of every recorded
 frame at the trajectory's frame rate (``mediapy.write_video``, ffmpeg),
 rendering the frames one at a time so memory does not grow with the mission.
+Each file is written under a temporary name and renamed when whole
+(:func:`tnmjx.fileio.atomic_path`), so an interrupted render leaves the
+previous frames and video, not truncated ones.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from PIL import Image
 
 from tnmjx.design import Design, Scenario, reference_scenario
 from tnmjx.errors import DesignError
+from tnmjx.fileio import atomic_path
 from tnmjx.model.config import ModelConfig
 from tnmjx.model.fields import ShapeModel, build_shape, design_model
 from tnmjx.render.frames import check_size, render_iter
@@ -194,7 +198,8 @@ def render_outcome(
         for i, image in frames:
             if i in key_set:
                 path = out_dir / f"t{t[i]:05.2f}s.png"
-                Image.fromarray(image).save(path)
+                with atomic_path(path) as tmp:
+                    Image.fromarray(image).save(tmp)
                 written.append(path)
             yield image
 
@@ -203,7 +208,8 @@ def render_outcome(
         import mediapy
 
         video_path = out_dir / VIDEO_NAME
-        mediapy.write_video(video_path, saved(), fps=fps)
+        with atomic_path(video_path) as tmp:  # an interrupted render leaves no truncated video behind
+            mediapy.write_video(tmp, saved(), fps=fps)
     else:
         for _ in saved():
             pass
