@@ -12,6 +12,8 @@ import platform
 from pathlib import Path
 from typing import Any
 
+from tnmjx.fileio import write_atomic
+
 
 def load_average() -> float | None:
     """The 1-minute load average (None where /proc/loadavg is unreadable): a busy-machine guard."""
@@ -43,7 +45,6 @@ def write_result(path: str | Path, data: Any) -> Path:
     path = Path(path)
     if isinstance(data, dict) and "host" not in data:
         data = {**data, "host": host()}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(data, indent=1))
+    write_atomic(path, json.dumps(data, indent=1))
     print(f"wrote {path}")
     return path

@@ -40,6 +40,7 @@ from tnmjx.design import reference_scenario
 from tnmjx.evaluate import EvaluateConfig, ShapeModelCache, Store, evaluate, plan_batches, sample
 from tnmjx.evaluate import keys as keys_mod
 from tnmjx.evaluate.store import input_columns, outcome_records
+from tnmjx.fileio import write_atomic
 from tnmjx.sim import PRODUCTION, MissionConfig, SimConfig, simulate
 
 OUT = Path(__file__).resolve().parent / "results"
@@ -160,8 +161,7 @@ def main():
         "cache_hit_lookups": args.lookups, "cache_hit_s": t_hits, "cache_hits_per_s": rate,
         "cache_hits_target_per_s": 10_000, "cache_hits_ok": rate >= 10_000,
     }
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(result, indent=1) + "\n")
+    write_atomic(args.out, json.dumps(result, indent=1) + "\n")
     print(json.dumps(result, indent=1))
 
 

@@ -53,6 +53,7 @@ from _common import load_average
 from scipy.stats import spearmanr
 
 from tnmjx.design import catalogue, variables
+from tnmjx.fileio import write_atomic
 from tnmjx.optimize.problems import PSIG20_X_LOWER, PSIG20_X_UPPER, load_psig20, psig20_objective
 from tnmjx.recommend import (
     TETHERNET_GROUPS,
@@ -237,7 +238,7 @@ def main() -> None:
               flush=True)
     out_path.parent.mkdir(parents=True, exist_ok=True)
     if args.latency_only:
-        out_path.write_text(json.dumps(out, indent=1))
+        write_atomic(out_path, json.dumps(out, indent=1))
         return
 
     data = load_psig20(args.data)
@@ -267,7 +268,7 @@ def main() -> None:
     print("decoder width 32", w32, flush=True)
     out["lambda_cycle_study"] = study
     out["units"] = "losses in the data set's unit: std of f about each subgraph's mean (training split)"
-    out_path.write_text(json.dumps(out, indent=1))
+    write_atomic(out_path, json.dumps(out, indent=1))
     print(json.dumps(out, indent=1))
 
 

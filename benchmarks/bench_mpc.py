@@ -39,6 +39,8 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from tnmjx.fileio import write_atomic
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -213,8 +215,7 @@ def main(argv=None):
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "bench_mpc.json"))
     args = parser.parse_args(argv)
     result = run(args.rollouts, args.ticks, args.warmup, args.seed)
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(result, indent=2) + "\n")
+    write_atomic(args.out, json.dumps(result, indent=2) + "\n")
     m = result["median_ms"]
     print(
         f"JAX f64 {m['jax_float64']:.2f} ms, f32 {m['jax_float32']:.2f} ms; osqp default {m['osqp_default']:.1f} ms "

@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tnmjx.fileio import write_atomic
 from tnmjx.optimize import MDPSOParams, minimize
 from tnmjx.optimize.problems import AnalyticProblem, load_psig20, mixed_rosenbrock, mixed_sphere, psig20_problem
 from tnmjx.optimize.space import Choice, Integer, Real
@@ -157,8 +158,7 @@ def main(argv=None) -> None:
     ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "bench_optimizers.json"))
     a = ap.parse_args(argv)
     res = run(a.budget, a.pop, a.seeds, a.data, a.workers, a.ga_pop)
-    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(a.out).write_text(json.dumps(res, indent=2) + "\n")
+    write_atomic(a.out, json.dumps(res, indent=2) + "\n")
     print(f"{'problem':18s} {'optimizer':16s} {'median gap':>12s} {'median best':>12s}")
     for n, e in res["problems"].items():
         for o, r in e["optimizers"].items():

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from tnmjx.design import SHAPES, baseline, combination_index, reference_scenario
+from tnmjx.fileio import write_atomic
 from tnmjx.model import build_shape
 from tnmjx.sim import PRODUCTION, REFERENCE, Fidelity, MissionConfig, SimConfig, simulate
 
@@ -132,7 +133,7 @@ def main():
     }
     OUT.mkdir(exist_ok=True)
     name = "bench_sim_quick.json" if args.quick else "bench_sim.json"
-    (OUT / name).write_text(json.dumps(result, indent=1))
+    write_atomic(OUT / name, json.dumps(result, indent=1))
     print(json.dumps(result, indent=1))
 
 

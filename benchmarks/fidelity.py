@@ -31,6 +31,7 @@ import numpy as np
 from scipy.stats import qmc
 
 from tnmjx.design import LOWER, SHAPES, UPPER, Design, baseline, combination_index, reference_scenario
+from tnmjx.fileio import write_atomic
 from tnmjx.model import build_shape
 from tnmjx.sim import Fidelity, SimConfig, simulate
 
@@ -148,7 +149,7 @@ def main():
 def write(result, designs, half):
     """Write the JSON and the Markdown table (after every candidate, so a long run keeps its results)."""
     OUT.mkdir(exist_ok=True)
-    (OUT / "fidelity.json").write_text(json.dumps(result, indent=1, default=str))
+    write_atomic(OUT / "fidelity.json", json.dumps(result, indent=1, default=str))
     lines = ["# Fidelity contract", "", f"{len(designs)} designs; reference: real stiffness, stable step.", ""]
     if half:
         lines += ["Reference convergence (half step, first designs): max |fuel change| "
@@ -175,7 +176,7 @@ def write(result, designs, half):
             cells.append(f"{p['success']} / {p['fuel']:.4f} / {p['cqi']:.2f} / {p['failure']}")
         lines.append(f"| {i} | {d.shape.name} | {r['success']} | {r['fuel']:.4f} | {r['cqi']:.2f} | {r['failure']} | "
                      + " | ".join(cells) + " |")
-    (OUT / "fidelity.md").write_text("\n".join(lines) + "\n")
+    write_atomic(OUT / "fidelity.md", "\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":
