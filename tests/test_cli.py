@@ -21,8 +21,10 @@ def test_design_command_reads_json(tmp_path, capsys):
     path = tmp_path / "d.json"
     path.write_text(baseline().replace(L_net=23.0).to_json())
     assert main(["design", str(path)]) == 0
-    out = capsys.readouterr().out
-    assert "L_net" in out and "23" in out and "combination 7" in out
+    rows = {line.split()[0]: line.split()[1:] for line in capsys.readouterr().out.splitlines() if line.strip()}
+    assert rows["L_net"][:2] == ["23", "m"] and rows["dx_1"][:2] == ["0", "m"]
+    assert rows["L_ct"][:2] == ["2.414", "m"] and "outside optimization bounds" in " ".join(rows["L_ct"])
+    assert rows["combination"][0] == "7:" and "N_k 11, K_cls +1" in " ".join(rows["combination"])
 
 
 def test_bad_design_file_is_a_clear_error(tmp_path, capsys):
@@ -41,8 +43,16 @@ def test_simulate_command_prints_the_outcome_table():
         capture_output=True, text=True, timeout=300,
     )
     assert proc.returncode == 0, proc.stderr
-    for key in ("fuel", "I_CQI", "locked segments", "peak tension"):
-        assert key in proc.stdout
+    rows = dict(line.split(None, 1) if not line.startswith(("locked", "peak", "first", "time", "debris"))
+                else (line[:18].strip(), line[18:]) for line in proc.stdout.splitlines() if line.strip())
+    assert rows["design"].startswith("combination 7") and rows["success"] == "False"  # 0.3 s: no capture yet
+    fuel = float(rows["fuel"].split()[0])
+    # the MUs have fired, at most all four at full thrust (thruster 1: 8.9 N, I_sp 60 s) for the 0.3 s
+    assert 0.0 < fuel <= 4 * 8.9 * 0.3 / (60.0 * 9.80665) * (1 + 1e-3) and rows["fuel"].endswith("kg")
+    assert rows["locked segments"] == "0 / 12" and rows["failure"] == "none"
+    peaks = dict(p.split()[:2] for p in rows["peak tension"].split(", "))
+    assert set(peaks) == {"net", "corner", "closing", "tether"}
+    assert all(float(v) >= 0.0 and not v.startswith("-") for v in peaks.values()), peaks
 
 
 def test_an_interrupt_is_one_line_and_exit_status_130(monkeypatch, capsys, tmp_path):

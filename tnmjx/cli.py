@@ -72,7 +72,9 @@ def format_outcome(design, out, i: int = 0) -> str:
                                                if r['failure'] != "none" else ""),
         f"debris inside     {r['inside']}",
         f"first contact     {r['first_contact']:.3f} s",
-        "peak tension      " + ", ".join(f"{c} {r['peak_' + c]:.1f} N" for c in ("net", "corner", "closing", "tether")),
+        # + 0.0: a thread never pulled peaks at -0.0 (minus its zero force), shown as 0.0
+        "peak tension      " + ", ".join(f"{c} {r['peak_' + c] + 0.0:.1f} N"
+                                         for c in ("net", "corner", "closing", "tether")),
         f"time step         {out.timestep:.3g} s, wall {out.wall_time:.1f} s",
     ]
     return "\n".join(lines)
