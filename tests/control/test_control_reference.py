@@ -132,5 +132,19 @@ def test_cubic_continuation():
     c = path.coeffs
     t = T + 1.0
     np.testing.assert_allclose(r, c[..., 0, :] + c[..., 1, :] * t + c[..., 2, :] * t**2 + c[..., 3, :] * t**3)
+    # v and a are the derivatives of r past t_f (central differences, exact for a cubic up to roundoff)
+    h = 1e-3
+    rp, vp, _ = reference_state(path, t + h, beyond="cubic")
+    rm, vm, _ = reference_state(path, t - h, beyond="cubic")
+    np.testing.assert_allclose(v, (rp - rm) / (2 * h), rtol=1e-6, atol=1e-8)
+    np.testing.assert_allclose(a, (vp - vm) / (2 * h), rtol=1e-6, atol=1e-8)
+    # continuous through t_f, where it meets the end state; the coast continuation has a = 0 there instead
+    for dt in (-1e-7, 1e-7):
+        r_t, v_t, _ = reference_state(path, T + dt, beyond="cubic")
+        np.testing.assert_allclose(r_t, rf, atol=1e-5)
+        np.testing.assert_allclose(v_t, vf, atol=1e-5)
+    _, _, a_coast = reference_state(path, t, beyond="coast")
+    np.testing.assert_array_equal(a_coast, 0.0)
+    assert np.abs(a).max() > 1e-3  # the cubic goes on accelerating
     with pytest.raises(DesignError, match="beyond"):
         reference_state(path, 1.0, beyond="hold")

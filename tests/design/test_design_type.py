@@ -91,8 +91,9 @@ def test_non_finite_rejected(bad):
 
 
 def test_bounds_are_inclusive():
-    Design(tuple(LOWER), 1)
-    Design(tuple(UPPER), 180)
+    lo, hi = Design(tuple(LOWER), 1), Design(tuple(UPPER), 180)
+    assert lo.x == tuple(LOWER) and hi.x == tuple(UPPER) and (lo.combination, hi.combination) == (1, 180)
+    np.testing.assert_array_equal(variables.normalize(np.array([lo.x, hi.x])), [np.zeros(17), np.ones(17)])
 
 
 def test_unknown_combination_rejected():

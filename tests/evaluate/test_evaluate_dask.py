@@ -1,12 +1,11 @@
 """Local, 2-worker Dask and resumed evaluations store identical outcomes (real simulator, short mission)."""
 
+import distributed  # noqa: F401 - the dist extra, installed by the test command: a missing one fails
 import pytest
 from _evaluate_helpers import SHORT, LoggingSimulator, aiming_variants
 
 from tnmjx.evaluate import OUTCOME_NAMES, EvaluateConfig, Store, evaluate
 from tnmjx.evaluate.store import INPUT_COLUMNS
-
-pytest.importorskip("distributed")
 
 COLUMNS = ("key", *(n for n, _ in INPUT_COLUMNS), *OUTCOME_NAMES)
 

@@ -1,5 +1,7 @@
 """The evaluator: input order, duplicates simulated once, store reuse, batch planning, the optimizers' protocol."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from _evaluate_helpers import SHORT, CountingSimulator, aiming_variants
@@ -17,7 +19,6 @@ from tnmjx.evaluate import (
     mission_bytes,
     plan_batches,
 )
-from tnmjx.evaluate.objective import ObjectiveConfig, objective, violation
 from tnmjx.optimize.encodings import Evaluator
 
 CFG = EvaluateConfig(sim=SHORT, max_batch=4)
@@ -95,8 +96,17 @@ def test_design_steps_follows_the_simulator():
         assert design_steps(sm, d, reference_scenario(), SHORT) == n_sub
 
 
+class _LastLockOpen(CountingSimulator):
+    """The fake simulator, with one closing segment left open for designs of L_ct = 1 m (no success)."""
+
+    def __call__(self, shape_model, designs, scenario, sim_config):
+        out = super().__call__(shape_model, designs, scenario, sim_config)
+        open_ = np.array([d["L_ct"] == 1.0 for d in designs])
+        return dataclasses.replace(out, n_locked=np.where(open_, 11, out.n_locked), success=out.success & ~open_)
+
+
 def test_capture_evaluator_implements_the_optimizer_protocol():
-    sim = CountingSimulator()
+    sim = _LastLockOpen()
     with CaptureEvaluator(config=CFG, simulate_fn=sim) as ev:
         assert isinstance(ev, Evaluator)
         designs = aiming_variants(3) + [baseline().replace(L_net=25.0 - 1e-9, L_ct=1.0)]
@@ -105,10 +115,14 @@ def test_capture_evaluator_implements_the_optimizer_protocol():
     assert f.shape == v.shape == (4,) and f.dtype == v.dtype == np.float64
     np.testing.assert_array_equal(f, f2)
     assert len(sim.designs) == 4
-    cqi = 0.1 * np.array([d["L_net"] for d in designs])
-    np.testing.assert_allclose(v, violation(cqi, np.full(4, 12)))
-    np.testing.assert_array_equal(f, objective([0.0] * 4, cqi, [12] * 4, cqi <= 2.5, ObjectiveConfig()) +
-                                  np.where(cqi <= 2.5, ev.last.fuel, 0.0))
+    # the fake's closed form: the first three succeed (I_CQI = L_net / 10 <= 2.5, 12 locks), so f is their
+    # fuel 0.01 + 0.001 sum |x_1..x_12| and v = 0; the last has N_L = 11: SPEC section 7's penalty
+    # ln((I_CQI - 2.5)^2 + 1) + ln((11 - 12)^2 + 1) + beta, and v = |11 - 12| = 1
+    x = np.array([d.x for d in designs])
+    np.testing.assert_allclose(f[:3], 0.01 + 0.001 * np.abs(x[:3, :12]).sum(axis=1), rtol=1e-15)
+    cqi = 0.1 * designs[3]["L_net"]
+    assert f[3] == pytest.approx(np.log((cqi - 2.5) ** 2 + 1.0) + np.log(2.0) + CFG.beta, rel=1e-14)
+    np.testing.assert_array_equal(v, [0.0, 0.0, 0.0, 1.0])
 
 
 def test_config_errors_name_the_field():

@@ -55,7 +55,7 @@ def test_grid():
 
 
 def test_cli_sample_evaluate_export(tmp_path, crash_keeps_old):
-    pq = pytest.importorskip("pyarrow.parquet")
+    import pyarrow.parquet as pq
     designs_csv, db = tmp_path / "designs.csv", tmp_path / "study.db"
     # aiming offsets only: one physics step, so the 4 designs are one batch of 4
     assert _cli(["sample", "4", "--method", "lhs", "--seed", "2", "--vary", "dx_1,dy_3,v_2",

@@ -2,6 +2,7 @@
 
 import dataclasses
 import sqlite3
+import time
 
 import numpy as np
 import pytest
@@ -43,8 +44,10 @@ def test_key_is_canonical_and_covers_every_setting():
 def test_round_trip_nan_and_types(tmp_path):
     designs = aiming_variants(3)
     with Store(tmp_path / "s.db") as st:
+        t0 = time.time()
         bid = st.put_batch(_rows(designs), settings_key="s", settings="{}", shape="nk11_kcls+1", n_sub=75,
                            wall_time=1.5, worker="here")
+        t1 = time.time()
         got = st.get(["k0", "k2", "missing"])
     assert set(got) == {"k0", "k2"}
     rec = outcome_records(fake_outcomes(designs))[2]
@@ -55,8 +58,10 @@ def test_round_trip_nan_and_types(tmp_path):
     assert got["k0"]["locked_mask"] == 4095 and got["k0"]["success"] is True
     with Store(tmp_path / "s.db", readonly=True) as st:
         assert len(st) == 3 and "k1" in st
-        assert st.batches() == [{"batch_id": bid, "shape": "nk11_kcls+1", "n_sub": 75, "size": 3, "wall_time": 1.5,
-                                 "worker": "here", "committed_at": st.batches()[0]["committed_at"]}]
+        (batch,) = st.batches()
+        assert t0 <= batch.pop("committed_at") <= t1  # the commit's clock time, s since the epoch
+        assert batch == {"batch_id": bid, "shape": "nk11_kcls+1", "n_sub": 75, "size": 3, "wall_time": 1.5,
+                         "worker": "here"}
         assert st.integrity_check() == "ok"
     conn = sqlite3.connect(tmp_path / "s.db")
     assert conn.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
@@ -67,7 +72,7 @@ def test_a_failing_batch_writes_nothing(tmp_path):
     with Store(tmp_path / "s.db") as st:
         rows = _rows(aiming_variants(3))
         del rows[2]["fuel"]
-        with pytest.raises(KeyError):
+        with pytest.raises(KeyError, match="fuel"):
             st.put_batch(rows, settings_key="s", settings="{}")
         assert len(st) == 0 and st.batches() == []
         st.put_batch(_rows(aiming_variants(2)), settings_key="s", settings="{}")
@@ -93,7 +98,7 @@ def test_the_db_file_alone_holds_every_committed_batch_while_the_store_is_open(t
 def test_export_parquet_and_csv(tmp_path):
     import csv
 
-    pq = pytest.importorskip("pyarrow.parquet")
+    import pyarrow.parquet as pq
     with Store(tmp_path / "s.db") as st:
         st.put_batch(_rows(aiming_variants(4)), settings_key="s", settings="{}")
         assert st.export(tmp_path / "out.parquet", "parquet") == 4
@@ -114,7 +119,7 @@ def test_export_parquet_and_csv(tmp_path):
 
 def test_export_is_atomic(tmp_path, crash_keeps_old):
     """An export that fails part way (here its final rename) leaves the previous export whole."""
-    pq = pytest.importorskip("pyarrow.parquet")
+    import pyarrow.parquet as pq
     with Store(tmp_path / "s.db") as st:
         st.put_batch(_rows(aiming_variants(3)), settings_key="s", settings="{}")
         out = tmp_path / "exports"

@@ -125,6 +125,12 @@ def test_recommenders_return_valid_combinations():
     x = np.zeros((50, 17))
     out = RandomNeighbourRecommender(feats, k=4, p_move=1.0)(x, cached, rng)
     assert np.all((out >= 1) & (out <= 180)) and np.all(out != cached)
+    for c, o in zip(cached, out, strict=True):  # a move goes to one of the 4 nearest (ties at the 4th allowed)
+        d = np.linalg.norm(feats - feats[c - 1], axis=1)
+        d[c - 1] = np.inf
+        assert d[o - 1] <= np.sort(d)[3], (c, o)
+    kept = RandomNeighbourRecommender(feats, k=4, p_move=0.0)(x, cached, rng)
+    np.testing.assert_array_equal(kept, cached)
     np.testing.assert_array_equal(KeepRecommender()(x, cached, rng), cached)
 
 
@@ -201,9 +207,9 @@ def test_resume_analytic_and_checkpoint_is_open_format(tmp_path):
     other = Space((Real("a", 0, 1),))
     from tnmjx.optimize import AnalyticProblem
 
-    with pytest.raises(DesignError):
+    with pytest.raises(DesignError, match="^checkpoint: its search space"):
         resume(tmp_path / "c.npz", AnalyticProblem("mixed_sphere", other, lambda x: x[:, 0]), progress=False)
-    with pytest.raises(DesignError):
+    with pytest.raises(DesignError, match="^checkpoint: file not found"):
         load_checkpoint(tmp_path / "missing.npz")
 
 

@@ -29,7 +29,7 @@ from tnmjx.optimize import (
     refine,
 )
 from tnmjx.optimize.mdpso import argbest, better
-from tnmjx.optimize.problems import psig20_combination_optima
+from tnmjx.optimize.problems import psig20_combination_optima, psig20_objective, psig20_solve_combination
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
 SEEDS = range(5)
@@ -82,14 +82,14 @@ def test_bad_population_raises():
     with pytest.raises(DesignError) as exc:
         opt.init(0, params, x0=x0[:, :5])
     assert exc.value.field == "x0"
-    with pytest.raises(DesignError):
+    with pytest.raises(DesignError, match="^x0: wrong shape"):
         opt.init(0, params, x0=x0[:5])
     state = opt.init(0, params, x0=x0)
     x, state = opt.ask(state, params)
     with pytest.raises(DesignError) as exc:
         opt.tell(state, x, np.zeros(7), None, params)
     assert exc.value.field == "f"
-    with pytest.raises(DesignError):
+    with pytest.raises(DesignError, match="^v: negative violation"):
         opt.tell(state, x, np.zeros(8), -np.ones(8), params)
 
 
@@ -313,6 +313,23 @@ def test_psig20_loader_and_exhaustive_optimum(tmp_path):
     per = psig20_combination_optima(data)
     assert per.min() == pytest.approx(f_star) and int(np.argmin(per)) == k_star
     assert np.all((x_star >= 1) & (x_star <= 10))
+    # Each combination's optimum checked apart from the solver: for fixed z the objective is convex on the
+    # box, so KKT there (gradient by central differences of psig20_objective) makes it the global minimum.
+    h = 1e-6
+    for k, z in enumerate(data.z):
+        f_k, x_k = psig20_solve_combination(z)
+        assert psig20_objective(z, x_k)[0] == pytest.approx(f_k, rel=1e-12) and f_k == pytest.approx(per[k])
+        e = np.eye(10) * h
+        g = (psig20_objective(np.tile(z, (10, 1)), x_k + e) - psig20_objective(np.tile(z, (10, 1)), x_k - e)) / (2 * h)
+        scale = 1.0 + np.abs(g).max()
+        at_lo, at_hi = x_k <= 1 + 1e-9, x_k >= 10 - 1e-9
+        free = ~(at_lo | at_hi)
+        assert np.all(np.abs(g[free]) < 1e-5 * scale), (k, g[free])
+        assert np.all(g[at_lo] > -1e-5 * scale) and np.all(g[at_hi] < 1e-5 * scale), (k, g)
+    # and no random point of the box beats the optimum of its best combination
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(1.0, 10.0, (20000, 10))
+    assert psig20_objective(np.tile(data.z[k_star], (len(pts), 1)), pts).min() > f_star
     with pytest.raises(DesignError, match="not found") as exc:
         load_psig20(tmp_path)
     assert exc.value.field == "psig20_data"

@@ -75,7 +75,7 @@ def test_mismatched_or_malformed_files_raise(tmp_path):
         load_dataset(tmp_path / "bad")
     with pytest.raises(DesignError, match="missing"):
         load_dataset(tmp_path / "nothing")
-    with pytest.raises(DesignError):
+    with pytest.raises(DesignError, match="^n_nodes: 25 nodes from 20"):
         build_dataset(Counting(), 4, 25, **KW)  # more nodes than combinations
     with pytest.raises(DesignError, match="returned shapes"):
         build_dataset(lambda n, u: np.zeros(3), 2, 5, **KW)

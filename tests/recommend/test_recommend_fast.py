@@ -72,7 +72,7 @@ def test_trained_model_node_scores_fast_and_reference_agree():
     low = model.node_scores(feats[nodes], u, precision="bfloat16")
     assert np.abs(low - ref).max() < 2e-2 * np.abs(ref).max()
     assert np.mean(np.argmin(low, axis=1) == np.argmin(ref, axis=1)) >= 0.9
-    with pytest.raises(DesignError):
+    with pytest.raises(DesignError, match="^precision: unknown precision 'float16'"):
         model.node_scores(feats[nodes], u, precision="float16")
 
 
@@ -80,12 +80,12 @@ def test_fast_path_refuses_training_mode_and_bad_shapes():
     net = _random_net(ModelConfig(7, 17), seed=0)
     z, x = torch.rand(2, 5, 7), torch.rand(2, 17)
     net.train()
-    with pytest.raises(DesignError):
+    with pytest.raises(DesignError, match="^node_potentials: called in training mode"):
         net.node_potentials(z, x)
     net.eval()
-    with pytest.raises(DesignError):
+    with pytest.raises(DesignError, match=r"^z: wrong shape \(2, 5, 6\)"):
         net.node_potentials(torch.rand(2, 5, 6), x)
-    with pytest.raises(DesignError):
+    with pytest.raises(DesignError, match=r"^x: wrong shape \(3, 17\)"):
         net.node_potentials(z, torch.rand(3, 17))
 
 
@@ -102,7 +102,7 @@ def test_recommender_picks_the_reference_argmin():
     nodes = reco.subgraphs(cached, np.random.default_rng(1))
     phi = model.node_scores(reco.z_norm[nodes], reco.context(x), normalized=True, fast=False)
     np.testing.assert_array_equal(out, nodes[np.arange(100), np.argmin(phi, axis=1)] + 1)
-    with pytest.raises(DesignError):
+    with pytest.raises(DesignError, match="^precision: unknown precision 'half'"):
         GNNRecommender(model, feats, variables.LOWER, variables.UPPER, precision="half")
 
 
@@ -111,7 +111,6 @@ _BF16_U = 2.0**-8
 
 
 def test_compiled_path_equals_eager():
-    pytest.importorskip("torch._inductor")
     net = _random_net(ModelConfig(7, 17, decoder_width=32), seed=11)
     g = torch.Generator().manual_seed(11)
     # chunks of 2 subgraphs: two compiled, one eager tail

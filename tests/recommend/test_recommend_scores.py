@@ -38,7 +38,7 @@ def test_least_squares_uses_the_antisymmetric_part():
     sym = rng.normal(size=(7, 7))
     flow = s[:, None] - s[None, :] + (sym + sym.T)  # a symmetric perturbation carries no ranking information
     np.testing.assert_allclose(least_squares_scores(flow), s - s.mean(), atol=1e-12)
-    with pytest.raises(DesignError):
+    with pytest.raises(DesignError, match=r"^flow: wrong shape \(3, 4\)"):
         least_squares_scores(np.zeros((3, 4)))
 
 
@@ -76,7 +76,7 @@ def test_model_is_exactly_antisymmetric_and_masks():
     z2 = z.clone()
     z2[1, 4:] = 9.0
     torch.testing.assert_close(net(z, x, mask)[1, :4, :4], net(z2, x, mask)[1, :4, :4])
-    with pytest.raises(DesignError):
+    with pytest.raises(DesignError, match=r"^z: wrong shape \(2, 4, 6\)"):
         net(torch.rand(2, 4, 6), torch.rand(2, 5))
 
 
@@ -105,7 +105,7 @@ def test_sample_subgraphs_distinct_and_include_cached():
     assert all(len(set(row)) == 30 for row in sub)
     for row in sub[:10]:
         assert set(row[1:15]) <= set(nb[row[0]])
-    with pytest.raises(DesignError):
+    with pytest.raises(DesignError, match="^n_sn: subgraph of 30 with 18 near nodes"):
         sample_subgraphs(cached, nb, 180, 30, 18, rng)
 
 
@@ -123,9 +123,17 @@ def test_tethernet_recommender_batched_over_particles():
     cached = rng.integers(1, 181, 100)
     out = reco(x, cached, np.random.default_rng(1))
     assert out.shape == (100,) and np.all((out >= 1) & (out <= 180))
-    # the pick is the argmin of the least-squares scores on the sampled subgraph
+    # the pick is the argmin of the least-squares scores on the sampled subgraph, here by the definition:
+    # features and contexts scaled by hand, the full forward pass, least squares in float64
+    from tnmjx.recommend import least_squares_scores
+
     nodes = reco.subgraphs(cached, np.random.default_rng(1))
-    phi = reco.rank(x, nodes)
+    assert np.all(nodes[:, 0] == cached - 1)
+    lo, span = feats.min(axis=0), feats.max(axis=0) - feats.min(axis=0)
+    z = torch.as_tensor((feats[nodes] - lo) / np.where(span > 0, span, 1.0), dtype=torch.float32)
+    u = torch.as_tensor((x - variables.LOWER) / (variables.UPPER - variables.LOWER), dtype=torch.float32)
+    with torch.inference_mode():
+        phi = least_squares_scores(net.eval()(z, u).double().numpy())
     np.testing.assert_array_equal(out, nodes[np.arange(100), np.argmin(phi, axis=1)] + 1)
-    with pytest.raises(DesignError):
+    with pytest.raises(DesignError, match="^cached: unknown combination index"):
         reco(x, np.full(100, 181), rng)

@@ -170,9 +170,24 @@ def test_node_scorer_plugs_into_subgraph_recommender(trained, synthetic):
     u, nodes = held_out_contexts(3, 4)
     batched = res.model.node_scores(RAW[nodes], u)
     np.testing.assert_allclose(score(u[0], nodes[0] + 1), batched[0], rtol=1e-5, atol=1e-6)
-    reco = SubgraphRecommender(score, catalogue.normalize_features(RAW), n_sn=8, k_near=20, base=1)
-    out = reco(u, np.array([1, 90, 180]), np.random.default_rng(0))
-    assert out.shape == (3,) and np.all((out >= 1) & (out <= 180))
+    seen = []
+
+    def recorded(x_q, nodes_q):
+        seen.append((np.array(nodes_q), score(x_q, nodes_q)))
+        return seen[-1][1]
+
+    feats = catalogue.normalize_features(RAW)
+    reco = SubgraphRecommender(recorded, feats, n_sn=8, k_near=20, base=1)
+    cached = np.array([1, 90, 180])
+    out = reco(u, cached, np.random.default_rng(0))
+    assert out.shape == (3,) and len(seen) == 3
+    for q, (nodes_q, phi) in enumerate(seen):
+        # the subgraph: the cached node and 7 distinct others among its 20 nearest; the pick its best node
+        assert nodes_q[0] == cached[q] and len(set(nodes_q)) == 8
+        d = np.linalg.norm(feats - feats[cached[q] - 1], axis=1)
+        d[cached[q] - 1] = np.inf
+        assert np.all(d[nodes_q[1:] - 1] <= np.sort(d)[19])
+        assert out[q] == nodes_q[np.argmin(phi)]
 
 
 def test_cli_train(synthetic_dataset, tmp_path, capsys):

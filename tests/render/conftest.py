@@ -1,8 +1,10 @@
 """Fixtures of the render tests: one short simulated mission, shared by the module's tests.
 
 The GL backend is chosen by the environment (``MUJOCO_GL=osmesa
-PYOPENGL_PLATFORM=osmesa`` on a machine without a display); where no OpenGL
-context can be made, the tests that render are skipped with the reason.
+PYOPENGL_PLATFORM=osmesa`` on a machine without a display, the default here).
+Rendering is part of what tnmjx delivers and the test command installs
+OSMesa, so a machine where no OpenGL context can be made fails the render
+tests with the reason rather than skipping them.
 """
 
 import os
@@ -23,7 +25,8 @@ def gl():
     try:
         renderer = mujoco.Renderer(model, 8, 8)
     except Exception as exc:  # noqa: BLE001 - any GL failure means no rendering here
-        pytest.skip(f"no OpenGL context ({exc}); set MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa")
+        pytest.fail(f"no OpenGL context ({type(exc).__name__}: {exc}); install libosmesa6 and set "
+                    "MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa", pytrace=False)
     renderer.close()
 
 
