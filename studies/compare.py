@@ -583,16 +583,31 @@ def plot(ws: Workspace) -> list[Path]:
         if c:
             axes[0].axvline(c["iteration_converged"], color=style[name]["color"], lw=0.6, ls=":")
     axes[0].set_xlabel("iteration")
+    from matplotlib.ticker import MaxNLocator
+
+    axes[0].xaxis.set_major_locator(MaxNLocator(integer=True))
     axes[1].set_xlabel("function evaluations (missions)")
     if timed:
         axes[2].set_xlabel(f"simulation time, worker-{unit} (missions new to the run)")
     for ax in axes:
-        ax.set_ylabel("best objective f_MU")
+        ax.set_ylabel("best objective f_MU (kg on a success)")
         ax.set_yscale("log")
+        _plain_log_ticks(ax)
         ax.legend(fontsize=8)
     fig.suptitle("MDPSO convergence (dotted: iteration of convergence)")
     p = save_figure(fig, ws.study_dir(NAME) / "convergence.png")
     return [p]
+
+
+def _plain_log_ticks(ax) -> None:
+    """Tick labels of a log y axis as plain numbers (0.0155, not 1.55 x 10^-2); within a decade the
+    intermediate ticks are labelled too, as matplotlib does, beyond one only the decades."""
+    from matplotlib.ticker import FuncFormatter, NullFormatter
+
+    plain = FuncFormatter(lambda v, _pos: f"{v:.4g}")
+    lo, hi = ax.get_ylim()
+    ax.yaxis.set_major_formatter(plain)
+    ax.yaxis.set_minor_formatter(plain if hi < 10 * lo else NullFormatter())
 
 
 def report(ws: Workspace, started: float | None = None) -> Path:
