@@ -49,9 +49,9 @@ def _cmd_evaluate(args) -> int:
     if args.out is not None:
         from tnmjx.fileio import write_csv_atomic
 
-        write_csv_atomic(args.out, [["index", *res.row(0)],
-                                    *([i, *(repr(v) if isinstance(v, float) else v for v in res.row(i).values())]
-                                      for i in range(len(res)))])
+        header = ["index", *res.row(0)]
+        body = ([i, *(repr(v) if isinstance(v, float) else v for v in res.row(i).values())] for i in range(len(res)))
+        write_csv_atomic(args.out, [header, *body])
     n_reused = int(res.cached.sum())
     print(f"{len(res)} designs: {res.simulated} simulated, {n_reused} from the store, "
           f"{len(res) - n_reused - res.simulated} duplicates; {int(res.success.sum())} successful captures")
