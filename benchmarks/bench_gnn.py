@@ -236,7 +236,6 @@ def main() -> None:
               f"{r['median_ms']:7.1f} ms  IQR {r['q25_ms']:6.1f}-{r['q75_ms']:6.1f}  "
               f"ratio {r['ratio_to_reference']:.2f}",
               flush=True)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
     if args.latency_only:
         write_atomic(out_path, json.dumps(out, indent=1))
         return

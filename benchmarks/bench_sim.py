@@ -131,7 +131,6 @@ def main():
         "peak_rss_t_end": args.mem_t_end,
         "targets": {"speedup_vs_plain_real_stiffness": 4.0, "seconds_per_mission_stretch": 0.5, "peak_gb": 4.0},
     }
-    OUT.mkdir(exist_ok=True)
     name = "bench_sim_quick.json" if args.quick else "bench_sim.json"
     write_atomic(OUT / name, json.dumps(result, indent=1))
     print(json.dumps(result, indent=1))

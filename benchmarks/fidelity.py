@@ -148,7 +148,6 @@ def main():
 
 def write(result, designs, half):
     """Write the JSON and the Markdown table (after every candidate, so a long run keeps its results)."""
-    OUT.mkdir(exist_ok=True)
     write_atomic(OUT / "fidelity.json", json.dumps(result, indent=1, default=str))
     lines = ["# Fidelity contract", "", f"{len(designs)} designs; reference: real stiffness, stable step.", ""]
     if half:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from contextlib import contextmanager
 
 import pytest
 
@@ -11,8 +12,26 @@ def _files(d):
     return sorted(p.name for p in d.rglob("*") if p.is_file())
 
 
+def _disk_gone(*_a, **_k):
+    raise OSError("disk gone")
+
+
 @pytest.fixture
-def crash_keeps_old(monkeypatch):
+def failing_rename(monkeypatch):
+    """``with failing_rename(): ...``: :func:`os.replace`, the last step of every atomic write, raises
+    ``OSError("disk gone")`` inside the block, as a crash between writing and renaming would leave it."""
+
+    @contextmanager
+    def block():
+        with monkeypatch.context() as m:
+            m.setattr(os, "replace", _disk_gone)
+            yield
+
+    return block
+
+
+@pytest.fixture
+def crash_keeps_old(failing_rename):
     """``check(target, write)``: ``write()`` over an existing ``target`` with the final rename failing
     (a crash mid-write) keeps the old bytes and leaves no stray file in ``target``'s folder; a second,
     working ``write()`` replaces it with mode 0644.  A writer that writes in place, or leaves its
@@ -22,14 +41,8 @@ def crash_keeps_old(monkeypatch):
         target.parent.mkdir(parents=True, exist_ok=True)
         target.write_bytes(b"old contents")
         before = _files(target.parent)
-
-        def fail(*_a, **_k):
-            raise OSError("disk gone")
-
-        with monkeypatch.context() as m:
-            m.setattr(os, "replace", fail)
-            with pytest.raises(OSError, match="disk gone"):
-                write()
+        with failing_rename(), pytest.raises(OSError, match="disk gone"):
+            write()
         assert target.read_bytes() == b"old contents"
         assert _files(target.parent) == before, "no temporary file left behind"
         write()

@@ -205,10 +205,8 @@ def test_cli_train(synthetic_dataset, tmp_path, capsys):
     assert "best epoch" in capsys.readouterr().out
 
 
-def test_checkpoint_and_dataset_writes_are_atomic(trained, synthetic_dataset, tmp_path, monkeypatch):
+def test_checkpoint_and_dataset_writes_are_atomic(trained, synthetic_dataset, tmp_path, failing_rename):
     """A failed write (the final rename) leaves the old checkpoint and data set whole and no stray file."""
-    import os
-
     from tnmjx.recommend import load_dataset, save_dataset
 
     res, _ = trained
@@ -217,12 +215,7 @@ def test_checkpoint_and_dataset_writes_are_atomic(trained, synthetic_dataset, tm
     npz = save_dataset(tmp_path / "ds", ds)
     old = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
     assert set(old) == {"m.pt", "ds.npz", "ds.json"}
-
-    def fail(*_a, **_k):
-        raise OSError("disk gone")
-
-    with monkeypatch.context() as m:
-        m.setattr(os, "replace", fail)
+    with failing_rename():
         with pytest.raises(OSError, match="disk gone"):
             save_model(pt, res.model)
         with pytest.raises(OSError, match="disk gone"):

@@ -147,24 +147,16 @@ def test_render_outcome_writes_key_frames_and_a_video(gl, short_capture, tmp_pat
     assert video[-1].std() > 10
 
 
-def test_an_interrupted_render_keeps_the_previous_files(gl, short_capture, tmp_path, monkeypatch):
+def test_an_interrupted_render_keeps_the_previous_files(gl, short_capture, tmp_path, failing_rename):
     """A render that fails before its files are whole (here at the first rename) leaves the previous key
     frames and video as they were, and no temporary file."""
-    import os
-
     design, scenario, mission, sm, _, out = short_capture
     kw = dict(scenario=scenario, mission=mission, shape_model=sm, width=96, height=72, progress=False)
     render_outcome(out, design, tmp_path, **kw)
     old = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
     assert set(old) == {"t00.00s.png", "t02.50s.png", "capture.mp4"}
-
-    def fail(*_a, **_k):
-        raise OSError("disk gone")
-
-    with monkeypatch.context() as m:
-        m.setattr(os, "replace", fail)
-        with pytest.raises(OSError, match="disk gone"):
-            render_outcome(out, design, tmp_path, **{**kw, "width": 160, "height": 120})
+    with failing_rename(), pytest.raises(OSError, match="disk gone"):
+        render_outcome(out, design, tmp_path, **{**kw, "width": 160, "height": 120})
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == old
     assert all(p.stat().st_mode & 0o777 == 0o644 for p in tmp_path.iterdir())
 

@@ -40,7 +40,6 @@ def plot_history(history: Sequence[dict], path: str | Path, *, best_epoch: int |
     if title:
         fig.suptitle(title)
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     savefig_atomic(fig, path, dpi=90)
     plt.close(fig)
     return path
