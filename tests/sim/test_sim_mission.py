@@ -55,6 +55,15 @@ def test_free_net_locks_all_twelve(baseline_shape):
     assert np.isnan(out.first_contact[0])
 
 
+def test_a_thread_never_pulled_peaks_at_plus_zero(baseline_shape):
+    """In the first 0.3 s the main tether and the closing thread stay slack: their peak is +0.0, never -0.0."""
+    mission = MissionConfig().shortened(0.3)
+    out = simulate(baseline_shape, [baseline()], reference_scenario(), SimConfig(fidelity=FAST, mission=mission))
+    slack = out.peak_tension[0] == 0.0
+    assert slack.any(), out.peak_tension
+    assert not np.signbit(out.peak_tension).any(), out.peak_tension
+
+
 def test_a_pending_stop_ends_the_mission_loop(baseline_shape, monkeypatch):
     """The mission loop checks for a SIGTERM whose raise was lost (tnmjx.command.check_stop)."""
     import signal

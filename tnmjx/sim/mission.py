@@ -444,7 +444,7 @@ def run_mission(
             ctrl[:, :, closing_act] = ctrl_close
             res = engine.chunk(active, ctrl)
             L_rest[active] = L_rest_end
-            tension = -res.min_force
+            tension = 0.0 - res.min_force  # not -min_force: a thread never pulled peaks at +0.0, not -0.0
             for code in THREAD_CLASS_CODES.values():
                 sel = cls == code
                 peak[active, code] = np.maximum(peak[active, code], tension[:, sel].max(axis=1))
