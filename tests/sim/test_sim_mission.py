@@ -16,7 +16,7 @@ from tnmjx.model import build_shape
 from tnmjx.model.params import CLOSING, design_params
 from tnmjx.sim import Fidelity, MissionConfig, SimConfig, simulate
 from tnmjx.sim.engine_c import CEngine
-from tnmjx.sim.mission import run_mission
+from tnmjx.sim.mission import THREAD_CLASS_CODES, run_mission
 
 FAST = Fidelity(name="test", stiffness_scale=0.1)  # step: 0.9 x the stability bound
 FAR = Scenario(r_D=(400.0, 400.0, -400.0))
@@ -56,12 +56,13 @@ def test_free_net_locks_all_twelve(baseline_shape):
 
 
 def test_a_thread_never_pulled_peaks_at_plus_zero(baseline_shape):
-    """In the first 0.3 s the main tether and the closing thread stay slack: their peak is +0.0, never -0.0."""
+    """In the first 0.3 s the main tether never goes taut: its peak is +0.0, not -0.0 (the net, corner and
+    closing threads are pulled, so every class's peak is non-negative with its sign bit clear)."""
     mission = MissionConfig().shortened(0.3)
     out = simulate(baseline_shape, [baseline()], reference_scenario(), SimConfig(fidelity=FAST, mission=mission))
-    slack = out.peak_tension[0] == 0.0
-    assert slack.any(), out.peak_tension
-    assert not np.signbit(out.peak_tension).any(), out.peak_tension
+    peak = out.peak_tension[0]
+    assert peak[THREAD_CLASS_CODES["tether"]] == 0.0, peak
+    assert not np.signbit(peak).any(), peak
 
 
 def test_a_pending_stop_ends_the_mission_loop(baseline_shape, monkeypatch):
