@@ -34,19 +34,31 @@ from tnmjx.sim import REFERENCE, SimConfig, simulate
 OUT = Path(__file__).parent / "results" / "bench_store_replay.json"
 
 
-def _rows(db: sqlite3.Connection, span: str, n: int, n_k: int) -> list[tuple]:
-    lo, _, hi = span.partition(":")
+def _span(text: str) -> tuple[int, int]:
+    """``LO:HI`` as two rowids, LO <= HI; argparse names the option of a malformed one."""
+    lo, sep, hi = text.partition(":")
+    try:
+        span = int(lo), int(hi)
+    except ValueError:
+        span = None
+    if not sep or span is None or span[0] > span[1]:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a rowid range LO:HI with integers LO <= HI")
+    return span
+
+
+def _rows(db: sqlite3.Connection, span: tuple[int, int], n: int, n_k: int) -> list[tuple]:
+    lo, hi = span
     return db.execute(
         "SELECT rowid, design, scenario, wall_time, timestep, fuel FROM evaluations WHERE N_k = ? AND success = 1 "
         "AND rowid BETWEEN ? AND ? ORDER BY rowid LIMIT ?",
-        (n_k, int(lo), int(hi), n)).fetchall()
+        (n_k, lo, hi, n)).fetchall()
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--store", required=True, help="the evaluation store (SQLite); read only")
-    ap.add_argument("--early", default="4400:5400", help="rowid range LO:HI of the first stretch")
-    ap.add_argument("--late", default="6760:7000", help="rowid range LO:HI of the second stretch")
+    ap.add_argument("--early", type=_span, default="4400:5400", help="rowid range LO:HI of the first stretch")
+    ap.add_argument("--late", type=_span, default="6760:7000", help="rowid range LO:HI of the second stretch")
     ap.add_argument("--n", type=int, default=2, help="missions from each stretch")
     ap.add_argument("--n-k", type=int, default=9, help="net shape's N_k of the missions picked")
     ap.add_argument("--out", type=Path, default=OUT)
@@ -58,7 +70,7 @@ def main() -> None:
     for tag, span in (("early", args.early), ("late", args.late)):
         rows = _rows(db, span, args.n, args.n_k)
         if not rows:
-            raise SystemExit(f"--{tag} {span}: no successful N_k {args.n_k} mission")
+            raise SystemExit(f"--{tag} {span[0]}:{span[1]}: no successful N_k {args.n_k} mission")
         missions = []
         for rowid, design, scenario, stored_wall, stored_dt, stored_fuel in rows:
             d = Design.from_dict(json.loads(design))
@@ -72,7 +84,7 @@ def main() -> None:
             print(f"{tag} row {rowid}: stored {stored_wall:.1f} s, now {wall:.1f} s (x{m['ratio']:.2f}), "
                   f"step {m['timestep']:.3g} s, same fuel and step: {m['same_fuel_and_step']}", flush=True)
             missions.append(m)
-        result["stretches"][tag] = {"span": span, "missions": missions,
+        result["stretches"][tag] = {"span": f"{span[0]}:{span[1]}", "missions": missions,
                                     "median_ratio": statistics.median(m["ratio"] for m in missions)}
     write_result(args.out, result)
 
