@@ -397,14 +397,23 @@ def _at_checkpoint(ws: Workspace, run: str, problem, evaluator, before: dict | N
     if result.n_iter == 0:
         return None
     if before and before.get("n_iter") == result.n_iter and before.get("f") == float(result.f):
-        return before
+        return {**before, "collapsed": _collapsed(result, problem.space)}
     try:
-        return _record(result, evaluator)
+        return _record(result, evaluator, problem.space)
     except BudgetExhausted:
         return None
 
 
-def _record(result, evaluator) -> dict:
+def _collapsed(result, space) -> list[dict]:
+    """The continuous coordinates the run's swarm has collapsed onto (:func:`tnmjx.optimize.collapsed`)."""
+    from tnmjx.optimize import collapsed
+
+    return [dataclasses.asdict(c) for c in collapsed(result.state, space)]
+
+
+def _record(result, evaluator, space) -> dict:
+    """The results' record of a run: best design and outcome (a store lookup), history, convergence and
+    the coordinates its swarm has collapsed onto; ``space``: the run's search space."""
     from tnmjx.optimize.encodings import designs_of
 
     x = np.asarray(result.x, dtype=float)
@@ -422,6 +431,7 @@ def _record(result, evaluator) -> dict:
         "best_outcome": {"fuel": float(r.fuel[0]), "cqi": float(r.cqi[0]), "n_locked": int(r.n_locked[0]),
                          "success": bool(r.success[0]), "failure": str(r.failure[0])},
         "convergence": convergence(history) if history else {},
+        "collapsed": _collapsed(result, space),
         "done": result.stop_reason != "budget",
     }
 
@@ -473,7 +483,7 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
             if result.n_iter == cost.n_iter + 1:
                 cost.add(asked[name].missions, result.f)
                 cost.save(cost_path(ws, name))
-            runs[name] = _with_dataset(name, _with_cost(_record(result, ev), cost), data)
+            runs[name] = _with_dataset(name, _with_cost(_record(result, ev, problems[name].space), cost), data)
             if runs[name]["done"]:
                 pending.remove(name)
             write_unreported(ws, NAME, _result(ws, runs, beta, beta_source, data), started)
@@ -635,6 +645,9 @@ def report(ws: Workspace, started: float | None = None) -> Path:
                    "evaluations incl. data set", "simulation, worker-h", "simulation incl. data set, worker-h"],
                   rows)
         rep.para(simulation_time(res))
+        text = collapsed_text(runs)
+        if text:
+            rep.para(text)
         if res["complete"]:
             rep.para(convergence_compared(runs, res["n_dataset"]))
         else:
@@ -657,6 +670,39 @@ def report(ws: Workspace, started: float | None = None) -> Path:
                       "time (right)" if _timed(runs) else "Best objective against iterations (left) and function "
                       "evaluations (right)")
     return rep.write()
+
+
+def collapsed_text(runs: dict) -> str:
+    """What the report says of the coordinates each run's swarm has collapsed onto (every position,
+    personal best and the global best at one value); "" when none has, or the records predate the count."""
+    parts = []
+    for name in RUNS:
+        cs = runs.get(name, {}).get("collapsed")
+        if not cs:
+            continue
+        items = [f"{c['name']} = {fmt(c['value'])}" + (f" ({c['bound']} bound)" if c["bound"] else "")
+                 + ("" if c["frozen"] else ", still moving") for c in cs]
+        since = _zero_diversity_since(runs[name].get("history", []))
+        parts.append(f"{LABELS[name]} {', '.join(items)}"
+                     + (f", with D_c at 0 since iteration {since}" if since is not None else ""))
+    if not parts:
+        return ""
+    return ("Coordinates the swarm has collapsed onto, every particle, personal best and the global best at one "
+            "value: " + "; ".join(parts) + ". There MDPSO's update has nothing left to move: the cognitive, "
+            "social and diversity terms act along p_i - x_i and g - x_i, which are zero, and a coordinate not "
+            "marked as still moving has no velocity either, or only one out of the box from the bound it is on "
+            "(the move is shortened to nothing), so the run keeps that value to its end, whatever the optimum. "
+            "A collapsed coordinate's zero range makes the hypercube ratio H, and so the diversity D_c, zero: "
+            "gamma_c is at its largest, to no effect there. SPEC's MDPSO has no other move for a continuous "
+            "variable; the SQP refinement (`tnmjx study refine`) is the step that can still change these values.")
+
+
+def _zero_diversity_since(history: list[dict]) -> int | None:
+    """The iteration from which the history's diversity D_c has stayed 0 to its end (None: it is not 0)."""
+    since = None
+    for h in history:
+        since = (since or h["iteration"]) if h.get("diversity") == 0.0 else None
+    return since
 
 
 def _hours(rec: dict, field: str = "sim_s") -> str:

@@ -17,6 +17,7 @@ from tnmjx.optimize import (
     MDPSOParams,
     Real,
     Space,
+    collapsed,
     constrained_sphere,
     diversity,
     initial_population,
@@ -162,6 +163,43 @@ def test_diversity_measures():
     assert tight.D_c == 0.0 and tight.gamma_c == pytest.approx(0.5) and tight.gamma_d[0] == pytest.approx(0.5)
     # the box count looks at every particle, not only the last
     assert diversity(np.tile(g, (40, 1)), g, sp, params).n_frac == 40
+
+
+def test_collapsed_coordinates_never_move_again():
+    """A coordinate the swarm has collapsed onto (positions, personal and global bests at one value) with
+    zero velocities, or velocities out of the box from its bound, keeps that value for good; one whose
+    velocities still carry the particles inward moves on; discrete coordinates are left out."""
+    sp = Space((Real("a", 0, 10), Real("b", 0, 10), Real("c", 0, 10), Real("d", 0, 10), Integer("k", 0, 4)))
+    opt = MDPSO(sp)
+    params = MDPSOParams.constrained(pop_size=12, stall_iters=0)
+
+    def f(x):
+        return np.sum((x[:, :4] - 3.0) ** 2, axis=1) + x[:, 4]
+
+    state = opt.init(3, params)
+    x, state = opt.ask(state, params)
+    state = opt.tell(state, x, f(x), np.zeros(12), params)
+    rng = np.random.default_rng(0)
+    pos, vel = np.array(state.x), np.array(state.vel)
+    pos[:, 0], vel[:, 0] = 10.0, rng.uniform(0.0, 1.0, 12)  # on the upper bound, moving out: frozen
+    pos[:, 1], vel[:, 1] = 4.0, 0.0  # inside, at rest: frozen
+    pos[:, 2], vel[:, 2] = 0.0, 0.0  # on the lower bound, some particles moving in: not frozen
+    vel[::2, 2] = 1.0
+    pos[:, 4] = 2  # discrete: never reported
+    state = state.replace(x=pos, vel=vel, pbest_x=pos, gbest_x=pos[0])
+    got = collapsed(state, sp)
+    assert [(c.name, c.value, c.bound, c.frozen) for c in got] == [
+        ("a", 10.0, "upper", True), ("b", 4.0, None, True), ("c", 0.0, "lower", False)]
+    assert diversity(state.x, state.gbest_x, sp, params).D_c == 0.0
+    moved = np.zeros(4, dtype=bool)
+    for _ in range(20):
+        x, state = opt.ask(state, params)
+        moved |= np.any(x[:, :4] != pos[:, :4], axis=0)
+        state = opt.tell(state, x, f(x), np.zeros(12), params)
+        assert np.all(state.pbest_x[:, :2] == pos[:, :2]) and np.all(state.gbest_x[:2] == pos[0, :2])
+        assert state.diversity == 0.0
+    assert moved.tolist() == [False, False, True, True]
+    assert [c.name for c in collapsed(state, sp) if c.frozen] == ["a", "b"]
 
 
 # ---------------------------------------------------------------------------

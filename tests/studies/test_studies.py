@@ -172,9 +172,27 @@ def test_compare_runs_share_the_initial_population(pipeline):
         assert [e["iteration"] for e in h] == list(range(1, len(h) + 1))
         assert all(b["best_f"] <= a["best_f"] or b["best_v"] < a["best_v"] for a, b in zip(h, h[1:], strict=False))
         assert h[0]["n_evals"] == ws.scale.pop
+        # a coordinate the whole swarm collapsed onto holds the best design's value
+        for c in r["collapsed"]:
+            assert c["value"] == r["best_design"]["continuous"][c["name"]]
     # the same seeded initial population: identical first-iteration best
     assert runs["integer"]["history"][0]["best_f"] == runs["gnn"]["history"][0]["best_f"]
     assert runs["gnn"]["n_evals_with_dataset"] == runs["gnn"]["n_evals"] + res["n_dataset"]
+
+
+def test_compare_report_names_the_coordinates_the_swarm_collapsed_onto():
+    from studies.compare import collapsed_text
+
+    hist = [{"iteration": i, "diversity": d} for i, d in enumerate([0.5, 0.0, 0.2, 0.0, 0.0], start=1)]
+    runs = {"integer": {"collapsed": [], "history": hist},
+            "gnn": {"collapsed": [{"name": "L_net", "index": 15, "value": 25.0, "bound": "upper", "frozen": True},
+                                  {"name": "v_1", "index": 8, "value": 0.5, "bound": None, "frozen": False}],
+                    "history": hist}}
+    text = collapsed_text(runs)
+    assert "GNN-aided MDPSO L_net = 25 (upper bound), v_1 = 0.5, still moving, with D_c at 0 since iteration 4." in text
+    assert "integer-coded" not in text
+    # records without the count (or with nothing collapsed) say nothing
+    assert collapsed_text({"integer": {"history": hist}, "gnn": {"collapsed": [], "history": hist}}) == ""
 
 
 def test_convergence_measure():

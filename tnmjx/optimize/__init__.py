@@ -24,7 +24,16 @@ from tnmjx.optimize.encodings import (
     tethernet_recommender_encoding,
     tethernet_space,
 )
-from tnmjx.optimize.mdpso import MDPSO, IterationRecord, MDPSOParams, MDPSOState, diversity, initial_population
+from tnmjx.optimize.mdpso import (
+    MDPSO,
+    Collapsed,
+    IterationRecord,
+    MDPSOParams,
+    MDPSOState,
+    collapsed,
+    diversity,
+    initial_population,
+)
 from tnmjx.optimize.problems import (
     AnalyticProblem,
     Evaluation,
@@ -40,11 +49,11 @@ from tnmjx.optimize.space import Choice, Discrete, Integer, Real, Space
 from tnmjx.optimize.sqp import DesignRefineResult, RefineResult, refine, refine_design
 
 __all__ = [
-    "MDPSO", "AnalyticEvaluator", "AnalyticProblem", "Choice", "DesignRefineResult", "Discrete", "Evaluation",
-    "Evaluator", "Integer", "IntegerEncoding", "IterationRecord", "KeepRecommender", "MDPSOParams", "MDPSOState",
-    "Problem", "RandomNeighbourRecommender", "Real", "Recommender", "RecommenderEncoding", "RefineResult", "Result",
-    "Space", "SubgraphRecommender", "checkpoint_beside", "constrained_sphere", "default_params", "diversity",
-    "evaluation_rng", "initial_population", "load_checkpoint", "load_psig20", "minimize", "mixed_rosenbrock",
-    "mixed_sphere", "psig20_optimum", "psig20_problem", "refine", "refine_design", "resume", "save_checkpoint",
-    "tethernet_integer_encoding", "tethernet_recommender_encoding", "tethernet_space",
+    "MDPSO", "AnalyticEvaluator", "AnalyticProblem", "Choice", "Collapsed", "DesignRefineResult", "Discrete",
+    "Evaluation", "Evaluator", "Integer", "IntegerEncoding", "IterationRecord", "KeepRecommender", "MDPSOParams",
+    "MDPSOState", "Problem", "RandomNeighbourRecommender", "Real", "Recommender", "RecommenderEncoding",
+    "RefineResult", "Result", "Space", "SubgraphRecommender", "checkpoint_beside", "collapsed", "constrained_sphere",
+    "default_params", "diversity", "evaluation_rng", "initial_population", "load_checkpoint", "load_psig20",
+    "minimize", "mixed_rosenbrock", "mixed_sphere", "psig20_optimum", "psig20_problem", "refine", "refine_design",
+    "resume", "save_checkpoint", "tethernet_integer_encoding", "tethernet_recommender_encoding", "tethernet_space",
 ]

@@ -328,6 +328,51 @@ def diversity(x: np.ndarray, g: np.ndarray, space: Space, params: MDPSOParams) -
     return Diversity(h_root**n_v, n_frac, float(a), float(d_c), float(gamma_c), gamma_d)
 
 
+@dataclasses.dataclass(frozen=True)
+class Collapsed:
+    """A continuous coordinate on which the whole swarm holds one value.
+
+    Attributes:
+        name: the variable's name; index: its coordinate index.
+        value: the value every position, personal best and the global best hold.
+        bound: ``"lower"`` or ``"upper"`` when that value is the bound, else ``None``.
+        frozen: no later iteration can move it (see :func:`collapsed`).
+    """
+
+    name: str
+    index: int
+    value: float
+    bound: str | None
+    frozen: bool
+
+
+def collapsed(state: MDPSOState, space: Space) -> tuple[Collapsed, ...]:
+    """The continuous coordinates on which the swarm has collapsed to one value c.
+
+    A coordinate j has collapsed when every particle's position, every
+    personal best and the global best hold c.  Then p_i - x_i and g - x_i are
+    zero in j, so the cognitive, social and diversity terms of the velocity
+    update are zero there and only the inertia term alpha v_i is left.  The
+    coordinate is *frozen* when, besides, every particle's velocity in j is
+    zero or points out of the box from the bound c is on (the move is then
+    shortened to nothing, and the velocity set to it): no particle moves in j
+    again, so no later best differs in j and the run keeps c to its end.
+    With a collapsed coordinate the hypercube ratio H, and so D_c, is 0:
+    gamma_c is at gamma_c0, to no effect along that coordinate.  Discrete
+    coordinates are left out: their stochastic update can still move them.
+    """
+    out = []
+    for j in np.flatnonzero(~space.discrete):
+        c = float(state.gbest_x[j])
+        if not (np.all(state.x[:, j] == c) and np.all(state.pbest_x[:, j] == c)):
+            continue
+        vel = state.vel[:, j]
+        bound = "lower" if c == space.lower[j] else "upper" if c == space.upper[j] else None
+        outward = vel < 0 if bound == "lower" else vel > 0 if bound == "upper" else np.zeros_like(vel, dtype=bool)
+        out.append(Collapsed(space.names[j], int(j), c, bound, bool(np.all((vel == 0) | outward))))
+    return tuple(out)
+
+
 def _clean(values, p: int, field: str) -> np.ndarray:
     try:
         arr = np.asarray(values, dtype=float)
