@@ -28,6 +28,10 @@ each checkpoint; a run without it is replayed against the store (nothing is
 simulated), and one whose store lacks a mission of an early iteration is
 counted from its next iteration on.  Best objective against simulation time is
 the third plot, with the data set's simulation time added for the GNN run.
+The report splits each run's time a mission into physics steps a mission
+(each design steps at its own stability bound, which its threads' stiffness
+and its bodies' masses set) and time a step (:func:`physics_steps`), so a
+difference in cost between the runs is traced to the designs they visit.
 """
 
 from __future__ import annotations
@@ -489,16 +493,43 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
             write_unreported(ws, NAME, _result(ws, runs, beta, beta_source, data), started)
         initial = {n: _initial_stored(ws, problems[n], ev) for n in RUNS
                    if n not in runs and not checkpoint_path(ws, n).is_file()}
-        stored = _stored(ev.store)
+        stored = _stored(ev.store, costs, sc.sim_config().mission.timeline.t_end)
     finally:
         ev.close()
     res = _result(ws, runs, beta, beta_source, data, initial)
     return finish(ws, sys.modules[__name__], {**res, **stored}, started)
 
 
-def _stored(store) -> dict:
-    """What the report says of the evaluation store: its throughput and the missions it holds."""
-    return {"throughput": store_throughput(store.batches()), "store_missions": len(store)}
+def _stored(store, costs: dict[str, Cost] | None = None, t_end: float | None = None) -> dict:
+    """What the report says of the evaluation store: its throughput, the missions it holds and, given the
+    runs' ``costs`` and the mission's end ``t_end`` (s), the physics steps of each run's missions
+    (:func:`physics_steps`)."""
+    out = {"throughput": store_throughput(store.batches()), "store_missions": len(store)}
+    if costs and t_end:
+        out["steps"] = physics_steps(store, costs, t_end)
+    return out
+
+
+def physics_steps(store, costs: dict[str, Cost], t_end: float) -> dict:
+    """Per run, the physics steps of the missions its simulation time counts (``costs``: each run's
+    :class:`Cost`), read from the store: each design steps at its own stability bound
+    (:func:`tnmjx.sim.mission.stable_timestep`, the stiffest thread on the lightest body it pulls), so a
+    mission's simulation time goes with its steps, ``t_end`` / step.  Per run: the missions found in the
+    store (``missions``), their mean step (s), mean steps a mission and stored simulation time
+    (worker-s); a run with none of its missions in the store is left out."""
+    rows = store.rows(("key", "timestep", "wall_time"))
+    out = {}
+    for name, cost in costs.items():
+        mine = np.array([(r["timestep"], r["wall_time"]) for r in rows
+                         if int(r["key"][:16], 16) in cost.seen and r["timestep"] and r["wall_time"] is not None],
+                        dtype=float).reshape(-1, 2)
+        if not len(mine):
+            continue
+        steps = t_end / mine[:, 0]
+        out[name] = {"missions": len(mine), "mean_timestep": float(mine[:, 0].mean()),
+                     "mean_steps": float(steps.mean()), "sim_s": float(mine[:, 1].sum()),
+                     "s_per_step": float(mine[:, 1].sum() / steps.sum())}
+    return out
 
 
 def refresh(ws: Workspace, res: dict) -> dict:
@@ -511,8 +542,9 @@ def refresh(ws: Workspace, res: dict) -> dict:
 
     if res.get("complete") or not ws.store_path.is_file():
         return res
+    costs = {n: c for n in RUNS if (c := Cost.load(cost_path(ws, n))) is not None}
     with Store(ws.store_path, readonly=True) as st:
-        return {**res, **_stored(st)}
+        return {**res, **_stored(st, costs, ws.scale.sim_config().mission.timeline.t_end)}
 
 
 def _with_dataset(run: str, rec: dict, data: tuple[int, float]) -> dict:
@@ -752,9 +784,32 @@ def simulation_time(res: dict) -> str:
                      "of theirs is not in it, such as missions lost with a machine before the store was saved), "
                      "so their simulation time is not known")
     walls = [f"{LABELS[n]} {runs[n]['wall_s'] / 60:.1f} min" for n in RUNS if n in runs]
-    return (text + "; ".join(parts) + ". The wall time the checkpoints count (" + ", ".join(walls) + ") is not "
-            "compared: it leaves out the part of an iteration a budget cut, which the next run then read from the "
-            "store, and it varies with the workers and the machine.")
+    return (text + "; ".join(parts) + ". " + steps_text(res) + "The wall time the checkpoints count ("
+            + ", ".join(walls) + ") is not compared: it leaves out the part of an iteration a budget cut, which "
+            "the next run then read from the store, and it varies with the workers and the machine.")
+
+
+def steps_text(res: dict) -> str:
+    """What the report says of the physics steps behind each run's simulation time (:func:`physics_steps`):
+    "" where neither run's is known."""
+    runs, steps = res.get("runs", {}), res.get("steps", {})
+    timed = [n for n in RUNS if n in steps and runs.get(n, {}).get("sim_s") is not None]
+    if not timed:
+        return ""
+    parts = [f"{LABELS[n]}'s {steps[n]['missions']} missions stepped at {fmt(steps[n]['mean_timestep'], 3)} s on "
+             f"average, {steps[n]['mean_steps']:,.0f} steps a mission, {fmt(steps[n]['s_per_step'] * 1e3, 3)} ms "
+             "of one worker a step" for n in timed]
+    text = ("Each design steps at its own stability bound (set by the body with the most thread stiffness for its "
+            "mass: a stiffer corner thread, from a larger r_corner or a shorter L_ct, on a lighter corner knot can "
+            "shorten it), so a mission's simulation time goes with its physics steps: " + "; ".join(parts) + ".")
+    if len(timed) == 2:
+        a, b = (steps[n] for n in timed)
+        per_mission = (b["sim_s"] / b["missions"]) / (a["sim_s"] / a["missions"])
+        text += (f" A {LABELS[timed[1]]} mission took {fmt(per_mission, 3)} x the simulation time of an "
+                 f"{LABELS[timed[0]]} one: {fmt(b['mean_steps'] / a['mean_steps'], 3)} x the steps, at "
+                 f"{fmt(b['s_per_step'] / a['s_per_step'], 3)} x the time a step (which grows with the net's "
+                 "N_k^2 knots).")
+    return text + " "
 
 
 def _pace(res: dict, sc) -> str:

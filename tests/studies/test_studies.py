@@ -521,8 +521,22 @@ def test_compare_simulation_time_counts_each_runs_new_missions_and_is_replayed_w
     assert ref["runs"]["gnn"]["sim_s_with_dataset"] == pytest.approx(ref["runs"]["gnn"]["sim_s"] + ref["dataset_sim_s"])
     survey = read_json(_ws(src).study_dir("survey") / "results.json")
     assert ref["dataset_sim_s"] == pytest.approx(sum(r["wall_time"] for r in survey["rows"]))
+    # the physics steps behind it: every counted mission's stored step, as the store keeps it
+    with sqlite3.connect(_ws(src).store_path) as con:
+        step = dict(con.execute("SELECT key, timestep FROM evaluations"))
+    t_end = sc.sim_config().mission.timeline.t_end
+    for name in ("integer", "gnn"):
+        seen = cmp.Cost.load(cmp.cost_path(_ws(src), name)).seen
+        dts = np.array([dt for k, dt in step.items() if int(k[:16], 16) in seen])
+        st, r = ref["steps"][name], ref["runs"][name]
+        assert st["missions"] == len(dts) == r["missions_simulated"]
+        assert st["sim_s"] == pytest.approx(r["sim_s"], rel=1e-12)
+        assert st["mean_timestep"] == pytest.approx(dts.mean(), rel=1e-12) and dts.min() > 0
+        assert st["mean_steps"] == pytest.approx(np.mean(t_end / dts), rel=1e-12)
+        assert st["s_per_step"] * st["mean_steps"] * st["missions"] == pytest.approx(st["sim_s"], rel=1e-9)
     report = (_ws(src).study_dir("compare") / "report.md").read_text()
     assert "simulation, worker-h" in report and "asked for the first time" in report
+    assert cmp.steps_text(ref) in report and "steps a mission" in report
     assert f"integer-coded MDPSO {fmt(ref['runs']['integer']['sim_s'] / 3600, 3)} worker-h for" in report
 
     # without its counts (a comparison from before they were kept), a run again replays both runs to the same
@@ -560,6 +574,24 @@ def test_compare_simulation_time_counts_each_runs_new_missions_and_is_replayed_w
     text = cmp.simulation_time({**ref, "runs": old})
     assert text.count("not counted (results from before the count was kept") == 2
     assert "could not be replayed" not in text
+
+
+def test_steps_text_splits_the_cost_of_a_mission_into_steps_and_time_a_step():
+    from studies.compare import steps_text
+
+    runs = {"integer": {"sim_s": 100.0}, "gnn": {"sim_s": 300.0}}
+    steps = {"integer": {"missions": 10, "mean_timestep": 1e-4, "mean_steps": 1000.0, "sim_s": 100.0,
+                         "s_per_step": 0.01},
+             "gnn": {"missions": 10, "mean_timestep": 5e-5, "mean_steps": 2000.0, "sim_s": 300.0,
+                     "s_per_step": 0.015}}
+    text = steps_text({"runs": runs, "steps": steps})
+    assert "integer-coded MDPSO's 10 missions stepped at 1.00e-04 s on average, 1,000 steps a mission, 10 ms" in text
+    assert "took 3 x the simulation time of an integer-coded MDPSO one: 2 x the steps, at 1.5 x the time" in text
+    one = steps_text({"runs": runs, "steps": {"gnn": steps["gnn"]}})
+    assert "GNN-aided MDPSO's 10 missions" in one and "integer-coded" not in one and " x the steps" not in one
+    # nothing to say without the steps, or of a run whose simulation time is not known
+    assert steps_text({"runs": runs}) == ""
+    assert steps_text({"runs": {"integer": {}, "gnn": {}}, "steps": steps}) == ""
 
 
 def test_compare_stopped_before_its_checkpoints_move_on_still_reports_where_they_stand(pipeline, tmp_path):
