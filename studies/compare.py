@@ -269,7 +269,7 @@ class Cost:
         """One more iteration: ``asked``, its missions (key -> stored simulation time)."""
         new = {}
         for key, s in asked.items():
-            h = int(key[:16], 16)
+            h = key_hash(key)
             if h not in self.seen:
                 new[h] = s
         self.seen.update(new)
@@ -297,6 +297,11 @@ class Cost:
         except (OSError, KeyError, ValueError) as exc:
             print(f"compare: {path.name} unreadable ({exc}); counted again", file=sys.stderr)
             return None
+
+
+def key_hash(key: str) -> int:
+    """The first 64 bits of a mission key, as :attr:`Cost.seen` keeps them."""
+    return int(key[:16], 16)
 
 
 def cost_path(ws: Workspace, run: str) -> Path:
@@ -493,27 +498,27 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
             write_unreported(ws, NAME, _result(ws, runs, beta, beta_source, data), started)
         initial = {n: _initial_stored(ws, problems[n], ev) for n in RUNS
                    if n not in runs and not checkpoint_path(ws, n).is_file()}
-        stored = _stored(ev.store, costs, sc.sim_config().mission.timeline.t_end)
+        stored = _stored(ev.store, costs, sc)
     finally:
         ev.close()
     res = _result(ws, runs, beta, beta_source, data, initial)
     return finish(ws, sys.modules[__name__], {**res, **stored}, started)
 
 
-def _stored(store, costs: dict[str, Cost] | None = None, t_end: float | None = None) -> dict:
-    """What the report says of the evaluation store: its throughput, the missions it holds and, given the
-    runs' ``costs`` and the mission's end ``t_end`` (s), the physics steps of each run's missions
+def _stored(store, costs: dict[str, Cost], sc) -> dict:
+    """What the report says of the evaluation store: its throughput, the missions it holds and, where the
+    runs' ``costs`` are known, the physics steps of each run's missions at scale ``sc``
     (:func:`physics_steps`)."""
     out = {"throughput": store_throughput(store.batches()), "store_missions": len(store)}
-    if costs and t_end:
-        out["steps"] = physics_steps(store, costs, t_end)
+    if costs:
+        out["steps"] = physics_steps(store, costs, sc.sim_config().mission.timeline.t_end)
     return out
 
 
 def physics_steps(store, costs: dict[str, Cost], t_end: float) -> dict:
     """Per run, the physics steps of the missions its simulation time counts (``costs``: each run's
     :class:`Cost`), read from the store: each design steps at its own stability bound
-    (:func:`tnmjx.sim.mission.stable_timestep`, the stiffest thread on the lightest body it pulls), so a
+    (:func:`tnmjx.sim.mission.stable_timestep`, set by the body with the most thread stiffness for its mass), so a
     mission's simulation time goes with its steps, ``t_end`` / step.  Per run: the missions found in the
     store (``missions``), their mean step (s), mean steps a mission and stored simulation time
     (worker-s); a run with none of its missions in the store is left out."""
@@ -521,7 +526,7 @@ def physics_steps(store, costs: dict[str, Cost], t_end: float) -> dict:
     out = {}
     for name, cost in costs.items():
         mine = np.array([(r["timestep"], r["wall_time"]) for r in rows
-                         if int(r["key"][:16], 16) in cost.seen and r["timestep"] and r["wall_time"] is not None],
+                         if key_hash(r["key"]) in cost.seen and r["timestep"] and r["wall_time"] is not None],
                         dtype=float).reshape(-1, 2)
         if not len(mine):
             continue
@@ -544,7 +549,7 @@ def refresh(ws: Workspace, res: dict) -> dict:
         return res
     costs = {n: c for n in RUNS if (c := Cost.load(cost_path(ws, n))) is not None}
     with Store(ws.store_path, readonly=True) as st:
-        return {**res, **_stored(st, costs, ws.scale.sim_config().mission.timeline.t_end)}
+        return {**res, **_stored(st, costs, ws.scale)}
 
 
 def _with_dataset(run: str, rec: dict, data: tuple[int, float]) -> dict:
