@@ -370,11 +370,13 @@ def store_throughput(batches: list[dict], gap_s: float = 600.0) -> dict:
     Each run counts from its first batch's start to its last commit (a batch without a wall time
     counts from its commit, and its missions are left out).  Returns missions counted, running
     seconds and missions per minute (``per_min`` None where no time was counted), ``gap_s``, and the
-    same of the latest run (``last_*``: a machine slower or faster than the earlier runs' shows there).
+    same of the latest run (``last_*``: a machine slower or faster than the earlier runs' shows there),
+    with its ``last_busy``: the workers busy at once on average, its batches' wall times summed over its
+    running seconds (None where it counted none).
     """
     rows = sorted((b["committed_at"], b["size"], b.get("wall_time") or 0.0, b.get("worker") or "")
                   for b in batches if b.get("committed_at") is not None)
-    spells: list[list] = []  # [start, last commit, missions, workers]
+    spells: list[list] = []  # [start, last commit, missions, workers, busy seconds]
     for committed, size, wall, worker in rows:
         start = committed - wall
         new_worker = bool(spells) and worker.startswith("tcp://") and worker not in spells[-1][3]
@@ -382,15 +384,17 @@ def store_throughput(batches: list[dict], gap_s: float = 600.0) -> dict:
             spells[-1][1] = committed
             spells[-1][2] += size
             spells[-1][3].add(worker)
+            spells[-1][4] += wall
         else:
-            spells.append([start, committed, size if wall > 0 else 0, {worker}])
+            spells.append([start, committed, size if wall > 0 else 0, {worker}, wall])
     rate = lambda m, t: 60.0 * m / t if t > 0 else None  # noqa: E731
     missions = int(sum(sp[2] for sp in spells))
     running = float(sum(sp[1] - sp[0] for sp in spells))
-    last = spells[-1] if spells else [0.0, 0.0, 0]
+    last = spells[-1] if spells else [0.0, 0.0, 0, set(), 0.0]
+    last_s = float(last[1] - last[0])
     return {"missions": missions, "running_s": running, "per_min": rate(missions, running), "gap_s": float(gap_s),
-            "last_missions": int(last[2]), "last_running_s": float(last[1] - last[0]),
-            "last_per_min": rate(last[2], last[1] - last[0])}
+            "last_missions": int(last[2]), "last_running_s": last_s, "last_per_min": rate(last[2], last_s),
+            "last_busy": float(last[4]) / last_s if last_s > 0 and last[4] > 0 else None}
 
 
 def scale_note(scale: Scale) -> str:

@@ -32,6 +32,10 @@ The report splits each run's time a mission into physics steps a mission
 (each design steps at its own stability bound, which its threads' stiffness
 and its bodies' masses set) and time a step (:func:`physics_steps`), so a
 difference in cost between the runs is traced to the designs they visit.
+Until the runs finish, the report says what they still have before them:
+at most the iterations to the cap, and at the least the iterations each
+run's stall count leaves it if its best never improves again, at the
+simulation time of its latest iterations (:func:`_to_stall`).
 """
 
 from __future__ import annotations
@@ -406,7 +410,7 @@ def _at_checkpoint(ws: Workspace, run: str, problem, evaluator, before: dict | N
     if result.n_iter == 0:
         return None
     if before and before.get("n_iter") == result.n_iter and before.get("f") == float(result.f):
-        return {**before, "collapsed": _collapsed(result, problem.space)}
+        return {**before, "collapsed": _collapsed(result, problem.space), "stall": _stall(result.state, result.params)}
     try:
         return _record(result, evaluator, problem.space)
     except BudgetExhausted:
@@ -420,9 +424,16 @@ def _collapsed(result, space) -> list[dict]:
     return [dataclasses.asdict(c) for c in collapsed(result.state, space)]
 
 
+def _stall(state, params) -> dict:
+    """Where a run (its MDPSO ``state`` and ``params``) stands against SPEC's stall rule: the iterations in
+    a row without an improvement beyond ``tol`` (``count``) and the number of them that ends it
+    (``iters``; 0: the rule is off)."""
+    return {"count": int(state.stall_count), "iters": int(params.stall_iters), "tol": float(params.stall_tol)}
+
+
 def _record(result, evaluator, space) -> dict:
-    """The results' record of a run: best design and outcome (a store lookup), history, convergence and
-    the coordinates its swarm has collapsed onto; ``space``: the run's search space."""
+    """The results' record of a run: best design and outcome (a store lookup), history, convergence, the
+    coordinates its swarm has collapsed onto and its stall count; ``space``: the run's search space."""
     from tnmjx.optimize.encodings import designs_of
 
     x = np.asarray(result.x, dtype=float)
@@ -440,7 +451,7 @@ def _record(result, evaluator, space) -> dict:
         "best_outcome": {"fuel": float(r.fuel[0]), "cqi": float(r.cqi[0]), "n_locked": int(r.n_locked[0]),
                          "success": bool(r.success[0]), "failure": str(r.failure[0])},
         "convergence": convergence(history) if history else {},
-        "collapsed": _collapsed(result, space),
+        "collapsed": _collapsed(result, space), "stall": _stall(result.state, result.params),
         "done": result.stop_reason != "budget",
     }
 
@@ -549,7 +560,26 @@ def refresh(ws: Workspace, res: dict) -> dict:
         return res
     costs = {n: c for n in RUNS if (c := Cost.load(cost_path(ws, n))) is not None}
     with Store(ws.store_path, readonly=True) as st:
-        return {**res, **_stored(st, costs, ws.scale)}
+        return {**res, **_stored(st, costs, ws.scale), "runs": _stall_at_checkpoints(ws, res.get("runs", {}))}
+
+
+def _stall_at_checkpoints(ws: Workspace, runs: dict) -> dict:
+    """``runs`` with each record's stall count (:func:`_stall`) read from its checkpoint, where that is
+    of the record's iteration (a record written before the count was kept gains it)."""
+    from tnmjx.optimize import load_checkpoint
+
+    out = dict(runs)
+    for name, rec in runs.items():
+        path = checkpoint_path(ws, name)
+        if not path.is_file():
+            continue
+        try:
+            ck = load_checkpoint(path)
+        except TnmjxError:  # unreadable: the record is kept as it is
+            continue
+        if ck.state.iteration == rec.get("n_iter"):
+            out[name] = {**rec, "stall": _stall(ck.state, ck.params)}
+    return out
 
 
 def _with_dataset(run: str, rec: dict, data: tuple[int, float]) -> dict:
@@ -854,7 +884,49 @@ def _pace(res: dict, sc) -> str:
             f" At that rate one iteration of both runs ({2 * sc.pop} missions) takes about {per_iter_h:.1f} h, "
             f"and the iterations left before the cap of {sc.max_iter} ({' + '.join(map(str, left))}) at most "
             f"{most_h:.0f} h ({most_h / 24:.1f} days); designs already in the store cost nothing, and SPEC's "
-            "stall rule (15 iterations without an improvement beyond 1e-5) may end a run much sooner.")
+            "stall rule may end a run much sooner." + _to_stall(res, tp.get("last_busy")))
+
+
+def _iteration_cost(history: list[dict], last: int = 3) -> float | None:
+    """The median simulation time (worker-seconds) of a run's ``last`` iterations whose cost is known
+    (the history's cumulative ``sim_s``); None with none known."""
+    cum = [e["sim_s"] for e in history if e.get("sim_s") is not None]
+    per = np.diff(cum)[-last:]
+    return float(np.median(per)) if len(per) else None
+
+
+def _to_stall(res: dict, busy: float | None) -> str:
+    """What SPEC's stall rule leaves each unfinished run: the iterations to its end if its best never
+    improves again, and what they cost at its latest iterations' simulation time (:func:`_iteration_cost`),
+    in wall hours at ``busy`` workers at once (the store's latest run: ``last_busy`` of
+    :func:`store_throughput`); "" unless every unfinished run's stall count is known and its rule is on."""
+    runs = res.get("runs", {})
+    live = [n for n in RUNS if n in runs and not runs[n].get("done")]
+    if not live or not all(runs[n].get("stall", {}).get("iters") for n in live):
+        return ""
+    st = {n: runs[n]["stall"] for n in live}
+    left = {n: st[n]["iters"] - st[n]["count"] for n in live}
+    same = len({(st[n]["iters"], st[n]["tol"]) for n in live}) == 1
+    rule = (f"{st[live[0]]['iters']} iterations in a row without improving by more than {st[live[0]]['tol']:g}"
+            if same else "its number of iterations in a row without improving by more than its tolerance")
+    text = (f" That rule ends a run once its best has gone {rule}: so far "
+            + ", ".join(f"{LABELS[n]} has gone {st[n]['count']}"
+                        + ("" if same else f" of {st[n]['iters']} (beyond {st[n]['tol']:g})") for n in live) + ".")
+    cost = {n: _iteration_cost(runs[n].get("history", [])) for n in live}
+    more = " and ".join(str(left[n]) for n in live)
+    text += (f" If {'neither improves' if len(live) > 1 else 'it does not improve'} again, "
+             f"{'they end' if len(live) > 1 else 'it ends'} after {more} more iteration"
+             f"{'' if len(live) == 1 and left[live[0]] == 1 else 's'}")
+    if any(c is None for c in cost.values()):
+        return text + "."
+    total_h = sum(left[n] * cost[n] for n in live) / 3600.0
+    text += (": at the simulation time of " + ("their" if len(live) > 1 else "its") + " latest iterations (the "
+             "median of the last three: " + " and ".join(f"{cost[n] / 3600:.2f}" for n in live)
+             + " worker-h an iteration) that is about " + f"{total_h:.0f} worker-h")
+    if busy:
+        text += f", some {total_h / busy:.0f} h at the {busy:.2f} workers the latest run kept busy at once"
+    return text + (". That is the soonest the comparison can finish, as long as iterations cost what the latest "
+                   "did; an improvement starts a run's count again.")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import replace as dataclasses_replace
 from pathlib import Path
 
@@ -14,6 +15,7 @@ from studies.common import SCALES, Budget, Workspace, fmt, read_json
 from tnmjx.cli import main as tnmjx_main
 from tnmjx.errors import DesignError
 from tnmjx.evaluate import Store
+from tnmjx.optimize import load_checkpoint
 
 
 class StopAfter(Budget):
@@ -178,6 +180,23 @@ def test_compare_runs_share_the_initial_population(pipeline):
     # the same seeded initial population: identical first-iteration best
     assert runs["integer"]["history"][0]["best_f"] == runs["gnn"]["history"][0]["best_f"]
     assert runs["gnn"]["n_evals_with_dataset"] == runs["gnn"]["n_evals"] + res["n_dataset"]
+    # the stall count each record keeps is SPEC's rule replayed over its history, and its checkpoint's
+    for name, r in runs.items():
+        assert r["stall"] == {"count": _stall_count(r["history"], 1e-5), "iters": 15, "tol": 1e-5}, name
+        ck = load_checkpoint(studies.module("compare").checkpoint_path(ws, name))
+        assert r["stall"]["count"] == ck.state.stall_count
+
+
+def _stall_count(history: list[dict], tol: float) -> int:
+    """SPEC section 9's stall count after ``history``: iterations since the best last improved by more than
+    ``tol`` (in v while infeasible, in f once feasible; becoming feasible is an improvement)."""
+    ref_f = ref_v = math.inf
+    count = 0
+    for e in history:
+        f, v = e["best_f"], e["best_v"]
+        improved = ref_v - v > tol if v > 0 else (ref_v > 0 or ref_f - f > tol)
+        ref_f, ref_v, count = (f, v, 0) if improved else (ref_f, ref_v, count + 1)
+    return count
 
 
 def test_compare_report_names_the_coordinates_the_swarm_collapsed_onto():
@@ -226,6 +245,43 @@ def test_pace_goes_by_every_run_of_the_store_when_the_latest_was_short():
     only = dict(short, missions=11, running_s=390.0, per_min=11 / 6.5)
     text = _pace(dict(res, throughput=only), sc)
     assert "less than one iteration" not in text and "(1.69 missions a minute). At that rate" in text
+    assert "That rule ends" not in text  # records without their stall counts
+
+
+def test_pace_says_what_the_stall_rule_leaves_each_run():
+    from studies.compare import _pace
+
+    sc = SCALES["paper"]
+
+    def rec(count, per_iter_s, n_iter=20):  # cumulative simulation time, counted from iteration 3
+        hist = [{"iteration": i, "best_f": 0.02} for i in range(1, 3)]
+        hist += [{"iteration": i, "best_f": 0.02, "sim_s": per_iter_s * (i - 2)} for i in range(3, n_iter + 1)]
+        return {"n_iter": n_iter, "n_evals": 100 * n_iter, "history": hist,
+                "stall": {"count": count, "iters": 15, "tol": 1e-5}}
+
+    runs = {"integer": rec(3, 3600.0), "gnn": rec(10, 7200.0)}
+    tp = {"missions": 4000, "running_s": 120000.0, "per_min": 2.0, "last_missions": 270,
+          "last_running_s": 8100.0, "last_per_min": 3.0, "last_busy": 1.6}
+    res = {"runs": runs, "n_dataset": 3000, "store_missions": 4400, "throughput": tp}
+    text = _pace(res, sc)
+    assert ("ends a run once its best has gone 15 iterations in a row without improving by more than 1e-05: so far "
+            "integer-coded MDPSO has gone 3, GNN-aided MDPSO has gone 10.") in text
+    # 12 x 1 h + 5 x 2 h = 22 worker-h; on 1.6 workers at once, 13.75 h
+    assert "they end after 12 and 5 more iterations" in text and "(the median of the last three: 1.00 and 2.00" in text
+    assert "about 22 worker-h, some 14 h at the 1.60 workers the latest run kept busy at once" in text
+    # the median of the last three iterations: one dear iteration among them does not move it
+    runs["gnn"]["history"][-1]["sim_s"] += 20 * 7200.0
+    assert "1.00 and 2.00 worker-h" in _pace(res, sc)
+    # a finished run is left out; without a busy count the wall hours are not given
+    one = {"integer": {**runs["integer"], "done": True}, "gnn": rec(14, 7200.0)}
+    text = _pace({**res, "runs": one, "throughput": {**tp, "last_busy": None}}, sc)
+    assert "so far GNN-aided MDPSO has gone 14." in text and "integer-coded MDPSO has gone" not in text
+    assert "If it does not improve again, it ends after 1 more iteration:" in text and "about 2 worker-h." in text
+    # a run whose cost is not known: the iterations only; one whose count is not known: nothing
+    bare = {**runs, "gnn": {**runs["gnn"], "history": runs["gnn"]["history"][:2]}}
+    assert "they end after 12 and 5 more iterations." in _pace({**res, "runs": bare}, sc)
+    nocount = {**runs, "gnn": {k: v for k, v in runs["gnn"].items() if k != "stall"}}
+    assert "That rule ends" not in _pace({**res, "runs": nocount}, sc)
 
 
 def _run_record(fs, vs=None, per_iter=10):
@@ -759,9 +815,10 @@ def test_store_throughput_counts_the_spells_of_running():
     assert tp["per_min"] == pytest.approx(60 * 22 / 2005)
     assert (tp["last_missions"], tp["last_running_s"]) == (8, 1785.0)
     assert tp["last_per_min"] == pytest.approx(60 * 8 / 1785)
+    assert tp["last_busy"] == pytest.approx((50.0 + 40.0 + 1705.0) / 1785.0)  # one worker, mostly busy
     # without wall times a run counts from its first commit, without that batch's missions
     tp = store_throughput([{"committed_at": c, "size": n} for c, n, _ in rows[:3]])
-    assert (tp["missions"], tp["running_s"]) == (6, 120.0)
+    assert (tp["missions"], tp["running_s"]) == (6, 120.0) and tp["last_busy"] is None
     assert store_throughput([{"committed_at": 5.0, "size": 2}])["per_min"] is None
     assert store_throughput([])["missions"] == 0
     # two local clusters 5 min apart (within gap_s): the second run's workers are new addresses, so it is a
@@ -772,6 +829,7 @@ def test_store_throughput_counts_the_spells_of_running():
     tp = store_throughput([{"committed_at": t, "size": n, "wall_time": w, "worker": k} for t, n, w, k in rows])
     assert (tp["missions"], tp["running_s"]) == (24, 220.0 + 180.0)
     assert (tp["last_missions"], tp["last_running_s"]) == (12, 180.0)
+    assert tp["last_busy"] == pytest.approx((40.0 + 90.0 + 140.0) / 180.0)  # two workers, 1.5 busy at once
     # one process's batches (its host name, the same in every run) fall back on the gap alone
     tp = store_throughput([{"committed_at": t, "size": n, "wall_time": w, "worker": "host"} for t, n, w, _ in rows])
     assert (tp["last_missions"], tp["last_running_s"]) == (24, 700.0)
@@ -820,8 +878,16 @@ def test_report_only_writes_a_stopped_run_from_what_it_stored(pipeline, tmp_path
     with pytest.raises(KeyboardInterrupt):
         studies.module("compare").run(ws, InterruptAfter(6))
     assert not (ws.study_dir("compare") / "report.md").exists()
-    assert "store_missions" not in read_json(ws.study_dir("compare") / "results.json")  # written between turns
+    path = ws.study_dir("compare") / "results.json"
+    kept = read_json(path)
+    assert "store_missions" not in kept  # written between turns
+    # as results from before the stall counts were kept: --report-only reads them from the checkpoints
+    kept["runs"] = {n: {k: v for k, v in r.items() if k != "stall"} for n, r in kept["runs"].items()}
+    path.write_text(json.dumps(kept))
     (res,) = studies.rewrite("compare", ws)
+    for name, r in res["runs"].items():
+        ck = load_checkpoint(studies.module("compare").checkpoint_path(ws, name))
+        assert ck.state.iteration == r["n_iter"] and r["stall"]["count"] == ck.state.stall_count, name
     assert not res["complete"] and res["runs"]
     report = (ws.study_dir("compare") / "report.md").read_text()
     assert "Status: incomplete" in report and "did not write this report" in report
