@@ -32,10 +32,11 @@ The report splits each run's time a mission into physics steps a mission
 (each design steps at its own stability bound, which its threads' stiffness
 and its bodies' masses set) and time a step (:func:`physics_steps`), so a
 difference in cost between the runs is traced to the designs they visit.
-Until the runs finish, the report says what they still have before them:
-at most the iterations to the cap, and at the least the iterations each
-run's stall count leaves it if its best never improves again, at the
-simulation time of its latest iterations (:func:`_to_stall`).
+Until the runs finish, the report says what they still have before them
+(:func:`_pace`): at most the iterations to the cap, and at the least the
+iterations each run's stall count leaves it if its best never improves
+again, both at the simulation time of each run's latest iterations on the
+workers the store's latest run kept busy.
 """
 
 from __future__ import annotations
@@ -848,25 +849,47 @@ def steps_text(res: dict) -> str:
 
 
 def _pace(res: dict, sc) -> str:
-    """What the runs still have before them at the latest run's rate of the store, or at the rate over
-    all its runs where the latest simulated less than one iteration of both (an upper bound: a particle
-    that revisits a stored design costs nothing, and the stall rule may stop a run early)."""
+    """What the runs still have before them.  At most, the iterations left before the cap: at the
+    simulation time of each run's latest iterations (:func:`_iteration_cost`) on the workers the store's
+    latest run kept busy at once, where both are known, else at the latest run's rate of the store, or at
+    the rate over all its runs where the latest simulated less than one iteration of both (an upper bound:
+    a particle that revisits a stored design costs nothing, and the stall rule may stop a run early).  At
+    the least, the iterations the stall rule leaves each run (:func:`_to_stall`)."""
     tp = res.get("throughput") or {}
     rate = tp.get("last_per_min")
     if not rate:
         return "No missions were timed in the store yet, so the time the runs still take is not estimated."
     timed = (f"The latest run of the store simulated {tp['last_missions']} missions in "
              f"{tp['last_running_s'] / 60:.1f} min ({rate:.2f} missions a minute).")
-    if tp["last_missions"] < 2 * sc.pop and tp.get("per_min") and tp.get("missions", 0) > tp["last_missions"]:
-        # a short run's rate is mostly its start and its last batches: go by every run of the store
-        rate = tp["per_min"]
-        timed += (f" That is less than one iteration of both runs, too few to go by: over all its runs (the data "
-                  f"set's included) the store simulated {tp['missions']} missions in "
-                  f"{tp['running_s'] / 3600:.1f} h ({rate:.2f} missions a minute).")
-    left = [sc.max_iter - res.get("runs", {}).get(n, {}).get("n_iter", 0) for n in RUNS
-            if not res.get("runs", {}).get(n, {}).get("done")]
-    per_iter_h = 2 * sc.pop / rate / 60.0
-    most_h = sum(left) * sc.pop / rate / 60.0
+    runs = res.get("runs", {})
+    live = [n for n in RUNS if not runs.get(n, {}).get("done")]
+    left = {n: sc.max_iter - runs.get(n, {}).get("n_iter", 0) for n in live}
+    cost = {n: _iteration_cost(runs.get(n, {}).get("history", [])) for n in live}
+    known = bool(live) and all(c is not None for c in cost.values())
+    busy = tp.get("last_busy") if known else None
+    cap = f"the iterations left before the cap of {sc.max_iter} ({' + '.join(str(left[n]) for n in live)})"
+    whose = "runs'" if len(live) > 1 else "run's"
+    costs = ("" if not known else f" The {whose} latest iterations took "
+             + " and ".join(f"{cost[n] / 3600:.2f}" for n in live) + " worker-h of simulation each ("
+             + ", ".join(LABELS[n] for n in live) + "; the median of the last three)")
+    if busy:
+        per_iter_h = sum(cost.values()) / busy / 3600.0
+        most_h = sum(left[n] * cost[n] for n in live) / busy / 3600.0
+        ahead = (f"{costs}: on the {busy:.2f} workers the latest run kept busy at once, one iteration of "
+                 f"{'each run' if len(live) > 1 else 'the run'} takes about {per_iter_h:.1f} h, and {cap} at most "
+                 f"{most_h:.0f} h ({most_h / 24:.1f} days)")
+    else:
+        if tp["last_missions"] < 2 * sc.pop and tp.get("per_min") and tp.get("missions", 0) > tp["last_missions"]:
+            # a short run's rate is mostly its start and its last batches: go by every run of the store
+            rate = tp["per_min"]
+            timed += (f" That is less than one iteration of both runs, too few to go by: over all its runs (the "
+                      f"data set's included) the store simulated {tp['missions']} missions in "
+                      f"{tp['running_s'] / 3600:.1f} h ({rate:.2f} missions a minute).")
+        per_iter_h = 2 * sc.pop / rate / 60.0
+        most_h = sum(left.values()) * sc.pop / rate / 60.0
+        ahead = (f" At that rate one iteration of both runs ({2 * sc.pop} missions) takes about {per_iter_h:.1f} h, "
+                 f"and {cap} at most {most_h:.0f} h ({most_h / 24:.1f} days)")
+    then = costs + "." if known and not busy else ""
     held = res.get("store_missions")
     beyond = ""
     if held is not None:
@@ -874,17 +897,14 @@ def _pace(res: dict, sc) -> str:
         beyond = (f"The evaluation store holds {held} missions, {extra} beyond the data set's {res['n_dataset']} "
                   "(the comparison's so far, a part-finished iteration's included). ")
         # the runs' evaluations, the shared initial population counted once (a design visited twice is rare)
-        n_evals = [r["n_evals"] for r in res.get("runs", {}).values()]
+        n_evals = [r["n_evals"] for r in runs.values()]
         evaluated = sum(n_evals) - sc.pop * (len(n_evals) - 1)
         if n_evals and extra < evaluated:
             beyond += (f"That is fewer than the {evaluated} the runs have evaluated: missions simulated but not "
                        "kept in the store (a machine taken away before its store was saved) are not simulated "
                        "again, as each run goes on from its checkpoint; only a design visited again is. ")
-    return beyond + timed + (
-            f" At that rate one iteration of both runs ({2 * sc.pop} missions) takes about {per_iter_h:.1f} h, "
-            f"and the iterations left before the cap of {sc.max_iter} ({' + '.join(map(str, left))}) at most "
-            f"{most_h:.0f} h ({most_h / 24:.1f} days); designs already in the store cost nothing, and SPEC's "
-            "stall rule may end a run much sooner." + _to_stall(res, tp.get("last_busy")))
+    return (beyond + timed + ahead + "; designs already in the store cost nothing, and SPEC's stall rule may end a "
+            "run much sooner." + then + _to_stall(runs, live, cost if known else None, busy))
 
 
 def _iteration_cost(history: list[dict], last: int = 3) -> float | None:
@@ -895,36 +915,30 @@ def _iteration_cost(history: list[dict], last: int = 3) -> float | None:
     return float(np.median(per)) if len(per) else None
 
 
-def _to_stall(res: dict, busy: float | None) -> str:
-    """What SPEC's stall rule leaves each unfinished run: the iterations to its end if its best never
-    improves again, and what they cost at its latest iterations' simulation time (:func:`_iteration_cost`),
-    in wall hours at ``busy`` workers at once (the store's latest run: ``last_busy`` of
-    :func:`store_throughput`); "" unless every unfinished run's stall count is known and its rule is on."""
-    runs = res.get("runs", {})
-    live = [n for n in RUNS if n in runs and not runs[n].get("done")]
-    if not live or not all(runs[n].get("stall", {}).get("iters") for n in live):
+def _to_stall(runs: dict, live: list[str], cost: dict[str, float] | None, busy: float | None) -> str:
+    """What SPEC's stall rule leaves each unfinished run (``live``): the iterations to its end if its best
+    never improves again, and, with each run's ``cost`` of an iteration (worker-seconds), what they take in
+    worker-hours, and in wall hours at ``busy`` workers at once; "" unless every unfinished run's stall
+    count is known and its rule is on."""
+    if not live or not all(runs.get(n, {}).get("stall", {}).get("iters") for n in live):
         return ""
     st = {n: runs[n]["stall"] for n in live}
     left = {n: st[n]["iters"] - st[n]["count"] for n in live}
     same = len({(st[n]["iters"], st[n]["tol"]) for n in live}) == 1
     rule = (f"{st[live[0]]['iters']} iterations in a row without improving by more than {st[live[0]]['tol']:g}"
             if same else "its number of iterations in a row without improving by more than its tolerance")
-    text = (f" That rule ends a run once its best has gone {rule}: so far "
+    text = (f" SPEC's stall rule ends a run once its best has gone {rule}: so far "
             + ", ".join(f"{LABELS[n]} has gone {st[n]['count']}"
                         + ("" if same else f" of {st[n]['iters']} (beyond {st[n]['tol']:g})") for n in live) + ".")
-    cost = {n: _iteration_cost(runs[n].get("history", [])) for n in live}
-    more = " and ".join(str(left[n]) for n in live)
     text += (f" If {'neither improves' if len(live) > 1 else 'it does not improve'} again, "
-             f"{'they end' if len(live) > 1 else 'it ends'} after {more} more iteration"
-             f"{'' if len(live) == 1 and left[live[0]] == 1 else 's'}")
-    if any(c is None for c in cost.values()):
+             f"{'they end' if len(live) > 1 else 'it ends'} after " + " and ".join(str(left[n]) for n in live)
+             + f" more iteration{'' if len(live) == 1 and left[live[0]] == 1 else 's'}")
+    if cost is None:
         return text + "."
     total_h = sum(left[n] * cost[n] for n in live) / 3600.0
-    text += (": at the simulation time of " + ("their" if len(live) > 1 else "its") + " latest iterations (the "
-             "median of the last three: " + " and ".join(f"{cost[n] / 3600:.2f}" for n in live)
-             + " worker-h an iteration) that is about " + f"{total_h:.0f} worker-h")
+    text += f": at the cost of {'their' if len(live) > 1 else 'its'} latest iterations, about {total_h:.0f} worker-h"
     if busy:
-        text += f", some {total_h / busy:.0f} h at the {busy:.2f} workers the latest run kept busy at once"
+        text += f", some {total_h / busy:.0f} h on {busy:.2f} workers"
     return text + (". That is the soonest the comparison can finish, as long as iterations cost what the latest "
                    "did; an improvement starts a run's count again.")
 

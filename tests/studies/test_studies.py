@@ -245,13 +245,13 @@ def test_pace_goes_by_every_run_of_the_store_when_the_latest_was_short():
     only = dict(short, missions=11, running_s=390.0, per_min=11 / 6.5)
     text = _pace(dict(res, throughput=only), sc)
     assert "less than one iteration" not in text and "(1.69 missions a minute). At that rate" in text
-    assert "That rule ends" not in text  # records without their stall counts
+    assert "stall rule ends" not in text  # records without their stall counts
 
 
 def test_pace_says_what_the_stall_rule_leaves_each_run():
     from studies.compare import _pace
 
-    sc = SCALES["paper"]
+    sc = SCALES["paper"]  # population 100, cap 200, stall rule 15 iterations beyond 1e-5
 
     def rec(count, per_iter_s, n_iter=20):  # cumulative simulation time, counted from iteration 3
         hist = [{"iteration": i, "best_f": 0.02} for i in range(1, 3)]
@@ -260,28 +260,40 @@ def test_pace_says_what_the_stall_rule_leaves_each_run():
                 "stall": {"count": count, "iters": 15, "tol": 1e-5}}
 
     runs = {"integer": rec(3, 3600.0), "gnn": rec(10, 7200.0)}
-    tp = {"missions": 4000, "running_s": 120000.0, "per_min": 2.0, "last_missions": 270,
-          "last_running_s": 8100.0, "last_per_min": 3.0, "last_busy": 1.6}
+    tp = {"missions": 4000, "running_s": 120000.0, "per_min": 2.0, "last_missions": 11,
+          "last_running_s": 390.0, "last_per_min": 11 / 6.5, "last_busy": 1.6}
     res = {"runs": runs, "n_dataset": 3000, "store_missions": 4400, "throughput": tp}
     text = _pace(res, sc)
-    assert ("ends a run once its best has gone 15 iterations in a row without improving by more than 1e-05: so far "
-            "integer-coded MDPSO has gone 3, GNN-aided MDPSO has gone 10.") in text
-    # 12 x 1 h + 5 x 2 h = 22 worker-h; on 1.6 workers at once, 13.75 h
-    assert "they end after 12 and 5 more iterations" in text and "(the median of the last three: 1.00 and 2.00" in text
-    assert "about 22 worker-h, some 14 h at the 1.60 workers the latest run kept busy at once" in text
+    # at most: each run's latest iterations (1 and 2 worker-h) on 1.6 workers, however short the latest run was
+    assert ("The runs' latest iterations took 1.00 and 2.00 worker-h of simulation each (integer-coded MDPSO, "
+            "GNN-aided MDPSO; the median of the last three): on the 1.60 workers") in text
+    assert "one iteration of each run takes about 1.9 h" in text  # 3 worker-h / 1.6
+    assert "before the cap of 200 (180 + 180) at most 338 h (14.1 days)" in text  # 180 x 3 / 1.6
+    assert "less than one iteration" not in text and "At that rate" not in text
+    # at the least: the iterations the stall rule leaves, 12 x 1 h + 5 x 2 h = 22 worker-h, 13.75 h on 1.6
+    assert ("stall rule ends a run once its best has gone 15 iterations in a row without improving by more than "
+            "1e-05: so far integer-coded MDPSO has gone 3, GNN-aided MDPSO has gone 10.") in text
+    assert "If neither improves again, they end after 12 and 5 more iterations" in text
+    assert "about 22 worker-h, some 14 h on 1.60 workers. That is the soonest" in text
     # the median of the last three iterations: one dear iteration among them does not move it
     runs["gnn"]["history"][-1]["sim_s"] += 20 * 7200.0
     assert "1.00 and 2.00 worker-h" in _pace(res, sc)
-    # a finished run is left out; without a busy count the wall hours are not given
+    # without a busy count: the store's rate for the cap, worker-hours only for the stall rule
+    text = _pace({**res, "throughput": {**tp, "last_busy": None}}, sc)
+    assert "At that rate one iteration of both runs (200 missions) takes about 1.7 h" in text
+    assert "took 1.00 and 2.00 worker-h of simulation each" in text and "about 22 worker-h. That is" in text
+    # a finished run is left out
     one = {"integer": {**runs["integer"], "done": True}, "gnn": rec(14, 7200.0)}
-    text = _pace({**res, "runs": one, "throughput": {**tp, "last_busy": None}}, sc)
+    text = _pace({**res, "runs": one}, sc)
+    assert "The run' latest" not in text and "The run's latest iterations took 2.00 worker-h" in text
     assert "so far GNN-aided MDPSO has gone 14." in text and "integer-coded MDPSO has gone" not in text
-    assert "If it does not improve again, it ends after 1 more iteration:" in text and "about 2 worker-h." in text
-    # a run whose cost is not known: the iterations only; one whose count is not known: nothing
+    assert "If it does not improve again, it ends after 1 more iteration:" in text
+    # a run whose cost is not known: the store's rate, and the iterations only; one whose count is not: no rule
     bare = {**runs, "gnn": {**runs["gnn"], "history": runs["gnn"]["history"][:2]}}
-    assert "they end after 12 and 5 more iterations." in _pace({**res, "runs": bare}, sc)
+    text = _pace({**res, "runs": bare}, sc)
+    assert "At that rate" in text and "worker-h" not in text and "they end after 12 and 5 more iterations." in text
     nocount = {**runs, "gnn": {k: v for k, v in runs["gnn"].items() if k != "stall"}}
-    assert "That rule ends" not in _pace({**res, "runs": nocount}, sc)
+    assert "stall rule ends" not in _pace({**res, "runs": nocount}, sc)
 
 
 def _run_record(fs, vs=None, per_iter=10):
