@@ -850,7 +850,7 @@ def steps_text(res: dict) -> str:
 
 def _pace(res: dict, sc) -> str:
     """What the runs still have before them.  At most, the iterations left before the cap: at the
-    simulation time of each run's latest iterations (:func:`_iteration_cost`) on the workers the store's
+    simulation time of each run's latest iterations (:func:`_iteration_costs`) on the workers the store's
     latest run kept busy at once, where both are known, else at the latest run's rate of the store, or at
     the rate over all its runs where the latest simulated less than one iteration of both (an upper bound:
     a particle that revisits a stored design costs nothing, and the stall rule may stop a run early).  At
@@ -864,14 +864,17 @@ def _pace(res: dict, sc) -> str:
     runs = res.get("runs", {})
     live = [n for n in RUNS if not runs.get(n, {}).get("done")]
     left = {n: sc.max_iter - runs.get(n, {}).get("n_iter", 0) for n in live}
-    cost = {n: _iteration_cost(runs.get(n, {}).get("history", [])) for n in live}
-    known = bool(live) and all(c is not None for c in cost.values())
+    per = {n: _iteration_costs(runs.get(n, {}).get("history", [])) for n in live}
+    known = bool(live) and all(len(c) for c in per.values())
+    cost = {n: float(np.median(c)) if len(c) else None for n, c in per.items()}
+    among = min((len(c) for c in per.values()), default=0)
     busy = tp.get("last_busy") if known else None
     cap = f"the iterations left before the cap of {sc.max_iter} ({' + '.join(str(left[n]) for n in live)})"
     whose = "runs'" if len(live) > 1 else "run's"
     costs = ("" if not known else f" The {whose} latest iterations took "
              + " and ".join(f"{cost[n] / 3600:.2f}" for n in live) + " worker-h of simulation each ("
-             + ", ".join(LABELS[n] for n in live) + "; the median of the last three)")
+             + ", ".join(LABELS[n] for n in live) + "; the median of the last "
+             + ("three" if among >= 3 else "ones counted") + ")")
     if busy:
         per_iter_h = sum(cost.values()) / busy / 3600.0
         most_h = sum(left[n] * cost[n] for n in live) / busy / 3600.0
@@ -907,12 +910,11 @@ def _pace(res: dict, sc) -> str:
             "run much sooner." + then + _to_stall(runs, live, cost if known else None, busy))
 
 
-def _iteration_cost(history: list[dict], last: int = 3) -> float | None:
-    """The median simulation time (worker-seconds) of a run's ``last`` iterations whose cost is known
-    (the history's cumulative ``sim_s``); None with none known."""
+def _iteration_costs(history: list[dict], last: int = 3) -> np.ndarray:
+    """The simulation time (worker-seconds) of each of a run's ``last`` iterations whose cost is known (from
+    the history's cumulative ``sim_s``, so not the first iteration counted); empty with none known."""
     cum = [e["sim_s"] for e in history if e.get("sim_s") is not None]
-    per = np.diff(cum)[-last:]
-    return float(np.median(per)) if len(per) else None
+    return np.diff(cum)[-last:]
 
 
 def _to_stall(runs: dict, live: list[str], cost: dict[str, float] | None, busy: float | None) -> str:

@@ -292,6 +292,10 @@ def test_pace_says_what_the_stall_rule_leaves_each_run():
     bare = {**runs, "gnn": {**runs["gnn"], "history": runs["gnn"]["history"][:2]}}
     text = _pace({**res, "runs": bare}, sc)
     assert "At that rate" in text and "worker-h" not in text and "they end after 12 and 5 more iterations." in text
+    # a run counted for its last two iterations only: one iteration's cost known, the median of that one
+    late = [{k: v for k, v in e.items() if k != "sim_s" or e["iteration"] > 18} for e in rec(10, 7200.0)["history"]]
+    text = _pace({**res, "runs": {**runs, "gnn": {**runs["gnn"], "history": late}}}, sc)
+    assert "took 1.00 and 2.00 worker-h of simulation each" in text and "the median of the last ones counted" in text
     nocount = {**runs, "gnn": {k: v for k, v in runs["gnn"].items() if k != "stall"}}
     assert "stall rule ends" not in _pace({**res, "runs": nocount}, sc)
 
