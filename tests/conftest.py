@@ -1,4 +1,10 @@
-"""Fixtures shared by the test folders."""
+"""Fixtures shared by the test folders.
+
+The tests render off-screen with OSMesa unless the environment names another
+GL backend: MuJoCo reads ``MUJOCO_GL`` once, when it is first imported, so the
+default is set here, before any test module imports it (a bare ``pytest``
+then renders as the README's test command does).
+"""
 
 from __future__ import annotations
 
@@ -6,6 +12,9 @@ import os
 from contextlib import contextmanager
 
 import pytest
+
+os.environ.setdefault("MUJOCO_GL", "osmesa")
+os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 
 
 def _files(d):

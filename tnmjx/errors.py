@@ -29,6 +29,11 @@ class DesignError(TnmjxError, ValueError):
         super().__init__(text)
 
 
+class RenderError(TnmjxError):
+    """No image can be made here: MuJoCo could not create an OpenGL context with the backend that
+    ``MUJOCO_GL`` names (read once, when :mod:`mujoco` is first imported)."""
+
+
 class BudgetExhausted(TnmjxError):
     """A wall-clock budget ran out.
 

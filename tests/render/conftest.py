@@ -1,18 +1,13 @@
 """Fixtures of the render tests: one short simulated mission, shared by the module's tests.
 
 The GL backend is chosen by the environment (``MUJOCO_GL=osmesa
-PYOPENGL_PLATFORM=osmesa`` on a machine without a display, the default here).
-Rendering is part of what tnmjx delivers and the test command installs
-OSMesa, so a machine where no OpenGL context can be made fails the render
-tests with the reason rather than skipping them.
+PYOPENGL_PLATFORM=osmesa`` on a machine without a display, the default that
+``tests/conftest.py`` sets). Rendering is part of what tnmjx delivers and the
+test command installs OSMesa, so a machine where no OpenGL context can be made
+fails the render tests with the reason rather than skipping them.
 """
 
-import os
-
 import pytest
-
-os.environ.setdefault("MUJOCO_GL", "osmesa")
-os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 
 T_END = 2.5
 

@@ -2,6 +2,7 @@
 
 import json
 import math
+import os
 
 import mediapy
 import mujoco
@@ -11,7 +12,7 @@ from scipy import ndimage
 
 from tnmjx import baseline
 from tnmjx.cli import main
-from tnmjx.errors import DesignError
+from tnmjx.errors import DesignError, RenderError
 from tnmjx.render import (
     CaptureRenderer,
     ReferencePaths,
@@ -222,6 +223,42 @@ def test_cli_writes_the_files(gl, tmp_path, capsys):
     assert sorted(p.name for p in out.iterdir()) == ["capture.mp4", "t00.00s.png", "t01.00s.png"]
     assert mediapy.read_video(out / "capture.mp4").shape == (21, 120, 160, 3)
     assert "simulation" in capsys.readouterr().out
+
+
+def test_no_gl_context_is_an_error_that_says_what_to_set(short_capture, tmp_path, capsys, monkeypatch):
+    """Where MuJoCo cannot make an OpenGL context (no display, no OSMesa, or MUJOCO_GL unset when mujoco
+    was imported), the renderer says so, names the variable's value and what to set; the CLI exits 2 with
+    that message and writes no image."""
+    import tnmjx.render.frames as frames
+
+    model, qpos, t = short_capture[4], short_capture[5].trajectory.qpos[0], short_capture[5].trajectory.t
+
+    def no_context(*_a, **_k):
+        raise mujoco.FatalError("gladLoadGL error")
+
+    monkeypatch.setattr(frames.mujoco, "Renderer", no_context)
+    with pytest.raises(RenderError) as info:
+        CaptureRenderer(model, qpos, t, width=160, height=120)
+    text = str(info.value)
+    assert "no OpenGL context for rendering (FatalError: gladLoadGL error)" in text
+    assert f"MUJOCO_GL is {os.environ['MUJOCO_GL']!r}" in text and "MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa" in text
+    monkeypatch.delenv("MUJOCO_GL")
+    with pytest.raises(RenderError, match="MUJOCO_GL is unset"):
+        render_frames(model, qpos, t, frames=[0], width=160, height=120)
+    out = tmp_path / "r"
+    argv = ["render", "--design", "baseline", "--out", str(out), "--t-end", "0.5", "--width", "160", "--height",
+            "120", "--fidelity", "production", "--quiet"]
+    assert main(argv) == 2
+    assert "error: no OpenGL context for rendering" in capsys.readouterr().err
+    assert not out.exists() or not any(out.iterdir())
+
+    # an image larger than the model's offscreen buffer is mujoco's own error, not a missing context
+    def too_large(*_a, **_k):
+        raise ValueError("Image width 640 > framebuffer width 320")
+
+    monkeypatch.setattr(frames.mujoco, "Renderer", too_large)
+    with pytest.raises(ValueError, match="framebuffer width"):
+        CaptureRenderer(model, qpos, t, width=160, height=120)
 
 
 def test_cli_rejects_a_bad_design_file(tmp_path, capsys):

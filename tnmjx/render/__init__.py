@@ -1,9 +1,11 @@
 """Off-screen rendering of capture missions: key frames (PNG) and video (mp4).
 
 The images are MuJoCo's own OpenGL renderer (:class:`mujoco.Renderer`),
-off-screen; on a machine without a display the entry point selects OSMesa
-(``MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa``; the library never sets
-environment variables).  Written by hand here: the framing camera that keeps
+off-screen; on a machine without a display the command's environment selects
+OSMesa (``MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa``, as the Makefile's
+targets set it; the library never sets environment variables, and where no
+OpenGL context can be made it raises :class:`~tnmjx.errors.RenderError`,
+saying what to set).  Written by hand here: the framing camera that keeps
 the debris and the whole net in view (:mod:`~tnmjx.render.camera`), the
 render copy of a design's model with part colours and pixel-sized threads
 and markers (:mod:`~tnmjx.render.style`), the dashed reference paths of the

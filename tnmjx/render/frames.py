@@ -17,19 +17,30 @@ caller's model is never changed.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Iterator, Sequence
 
 import mujoco
 import numpy as np
 
 from tnmjx.design import Timeline
-from tnmjx.errors import DesignError
+from tnmjx.errors import DesignError, RenderError
 from tnmjx.render.camera import CameraPath, fit_camera, framed_points
 from tnmjx.render.overlay import ReferencePaths, add_paths, draw_text, mission_phase, overlay_geoms, text_bands
 from tnmjx.render.style import BaseSizes, RenderStyle, SceneParts, apply_pixel_sizes, render_model
 
 #: Largest image side accepted, pixels.
 MAX_SIDE = 8192
+
+
+def no_gl_context(exc: BaseException) -> str:
+    """What to do when MuJoCo cannot make an OpenGL context (``exc``: what it raised)."""
+    gl = os.environ.get("MUJOCO_GL")
+    return (f"no OpenGL context for rendering ({type(exc).__name__}: {str(exc).strip() or 'no message'}); "
+            f"MUJOCO_GL is {'unset' if gl is None else repr(gl)}. On a machine without a display, install "
+            "libosmesa6 (the README's commands do) and start the command with MUJOCO_GL=osmesa "
+            "PYOPENGL_PLATFORM=osmesa in its environment, as the Makefile does: MuJoCo reads the variable once, "
+            "when Python first imports it, so setting it later in a running program has no effect")
 
 
 def check_size(width, height) -> tuple[int, int]:
@@ -103,7 +114,12 @@ class CaptureRenderer:
         self.data = mujoco.MjData(self.model)
         self.option = mujoco.MjvOption()
         self.option.sitegroup[:] = 0
-        self._renderer = mujoco.Renderer(self.model, self.height, self.width, max_geom=max_geom)
+        try:
+            self._renderer = mujoco.Renderer(self.model, self.height, self.width, max_geom=max_geom)
+        except ValueError:  # an image larger than the model's offscreen buffer: mujoco's message says so
+            raise
+        except Exception as exc:  # noqa: BLE001 - whatever the GL backend raises when it cannot make a context
+            raise RenderError(no_gl_context(exc)) from exc
         # Shadows of the threads fall on the debris as thin dark curves that read as more net.
         self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
 
