@@ -78,10 +78,29 @@ CLOSE_KG = 1e-4
 CONVERGED_SHARE = 0.005
 
 
+#: How the reports name each of MDPSO's stop reasons (``MDPSOResult.stop_reason``).
+STOPPED_BY = {"stall_feasible": "stall rule, feasible best", "stall_infeasible": "stall rule, infeasible best",
+              "max_iter": "iteration cap", "budget": "paused by the wall-clock budget"}
+
+
+def stopped_by(reason: str | None) -> str:
+    """The reports' name of a run's stop reason; an unknown one as it is."""
+    return STOPPED_BY.get(reason, str(reason))
+
+
+def finished(record: dict) -> bool:
+    """Whether a run's record is of a run SPEC's stopping rules have ended (not one the budget paused);
+    ``record``: a comparison run's record (``done``) or the design table's copy of it (``stop_reason``)."""
+    return bool(record.get("done", record.get("stop_reason") not in (None, "budget")))
+
+
 def iterations_at(runs: dict) -> str:
-    """Where the runs stand, e.g. "integer-coded MDPSO at iteration 3, GNN-aided MDPSO at iteration 3";
-    ``runs``: per-run records with ``n_iter`` (a run without one is left out)."""
-    return ", ".join(f"{LABELS[n]} at iteration {runs[n].get('n_iter')}" for n in RUNS if n in runs)
+    """Where the runs stand, e.g. "integer-coded MDPSO at iteration 3, GNN-aided MDPSO at iteration 3", or
+    "integer-coded MDPSO finished at iteration 5 (stall rule, feasible best), ..." for a run that has
+    ended; ``runs``: per-run records with ``n_iter`` (a run without one is left out)."""
+    return ", ".join(f"{LABELS[n]} finished at iteration {runs[n].get('n_iter')} "
+                     f"({stopped_by(runs[n].get('stop_reason'))})" if finished(runs[n]) else
+                     f"{LABELS[n]} at iteration {runs[n].get('n_iter')}" for n in RUNS if n in runs)
 
 
 def convergence_compared(runs: dict, n_dataset: int, before_sqp: bool = False) -> str:
@@ -553,15 +572,20 @@ def refresh(ws: Workspace, res: dict) -> dict:
     """``res`` brought up to date with the store, for ``--report-only``: an unfinished comparison's
     missions in the store and its throughput are read again.  Its runs' records are what the last
     finished iteration wrote; a run stopped by a signal (or a crash, or one still going) may have stored
-    missions since, which the store count and the rate then include.  A finished comparison's results
-    are kept as they are (a later study's missions would otherwise show in its rate)."""
+    missions since, which the store count and the rate then include; the status line is written again
+    from the records where every run has one.  A finished comparison's results are kept as they are (a
+    later study's missions would otherwise show in its rate)."""
     from tnmjx.evaluate import Store
 
     if res.get("complete") or not ws.store_path.is_file():
         return res
     costs = {n: c for n in RUNS if (c := Cost.load(cost_path(ws, n))) is not None}
+    runs = _stall_at_checkpoints(ws, res.get("runs", {}))
+    # the status line again from the records, where every run has one (a run in its first iteration
+    # is described by what the run that stopped counted in the store, which stays as it was written)
+    progress = _progress(ws, runs, {}) if all(n in runs for n in RUNS) else res.get("progress", "")
     with Store(ws.store_path, readonly=True) as st:
-        return {**res, **_stored(st, costs, ws.scale), "runs": _stall_at_checkpoints(ws, res.get("runs", {}))}
+        return {**res, **_stored(st, costs, ws.scale), "runs": runs, "progress": progress}
 
 
 def _stall_at_checkpoints(ws: Workspace, runs: dict) -> dict:
@@ -600,12 +624,20 @@ def _result(ws: Workspace, runs: dict, beta: float, beta_source: str, data: tupl
     """The comparison's results from its runs' records so far; ``initial``: per run that has not finished
     its first iteration, :func:`_initial_stored`."""
     sc = ws.scale
-    initial = initial or {}
     done = [n for n in RUNS if runs.get(n, {}).get("done")]
+    return {"name": NAME, "scale": sc.name, "complete": len(done) == len(RUNS),
+            "progress": _progress(ws, runs, initial or {}),
+            "runs": runs, "beta": beta, "beta_source": beta_source, "n_dataset": data[0], "dataset_sim_s": data[1],
+            "pop": sc.pop, "max_iter": sc.max_iter}
+
+
+def _progress(ws: Workspace, runs: dict, initial: dict) -> str:
+    """Where each run stands, for the status line and the results index; ``initial`` as for
+    :func:`_result`."""
     parts = []
     for n in RUNS:
         if n in runs:
-            parts.append(f"{LABELS[n]}: {runs[n]['n_iter']} iterations ({runs[n]['stop_reason']})")
+            parts.append(f"{LABELS[n]}: {runs[n]['n_iter']} iterations ({stopped_by(runs[n]['stop_reason'])})")
         elif checkpoint_path(ws, n).is_file():
             parts.append(f"{LABELS[n]}: stopped inside an iteration, resumes from its checkpoint")
         elif initial.get(n, {}).get("stored"):
@@ -613,9 +645,7 @@ def _result(ws: Workspace, runs: dict, beta: float, beta_source: str, data: tupl
                          f"{initial[n]['missions']} missions in the store)")
         else:
             parts.append(f"{LABELS[n]}: not started")
-    return {"name": NAME, "scale": sc.name, "complete": len(done) == len(RUNS), "progress": "; ".join(parts),
-            "runs": runs, "beta": beta, "beta_source": beta_source, "n_dataset": data[0], "dataset_sim_s": data[1],
-            "pop": sc.pop, "max_iter": sc.max_iter}
+    return "; ".join(parts)
 
 
 def _timed(runs: dict) -> bool:
@@ -705,7 +735,8 @@ def report(ws: Workspace, started: float | None = None) -> Path:
             r = runs[name]
             c, o = r.get("convergence", {}), r["best_outcome"]
             rows.append([LABELS[name], r["f"], r["feasible"], o["fuel"], o["cqi"], o["n_locked"],
-                         r["best_row"]["combination"], r["n_iter"], r["stop_reason"], c.get("iteration_converged"),
+                         r["best_row"]["combination"], r["n_iter"], stopped_by(r["stop_reason"]),
+                         c.get("iteration_converged"),
                          c.get("evals_to_within_1e-4"), r["n_evals"], r.get("n_evals_with_dataset", r["n_evals"]),
                          _hours(r), _hours(r, "sim_s_with_dataset" if name == "gnn" else "sim_s")])
         rep.table(["optimizer", "best f_MU", "feasible", "fuel, kg", "I_CQI", "N_L", "combination", "iterations",
@@ -719,9 +750,17 @@ def report(ws: Workspace, started: float | None = None) -> Path:
         if res["complete"]:
             rep.para(convergence_compared(runs, res["n_dataset"]))
         else:
-            rep.para("The runs take turns, one iteration each, and are not finished: so far "
-                     f"{iterations_at(runs)} (of at most {sc.max_iter}). Every figure above is the best so far "
-                     "and will change as they go on.")
+            ended = [n for n in RUNS if n in runs and finished(runs[n])]
+            if ended:
+                going = [LABELS[n] for n in RUNS if n not in ended]
+                rep.para("The runs take turns, one iteration each, until SPEC's stopping rules end them: "
+                         f"{iterations_at(runs)} (of at most {sc.max_iter}). {' and '.join(going)} goes on "
+                         "alone; its figures above are the best so far and will change as it goes on, the "
+                         "finished run's are final.")
+            else:
+                rep.para("The runs take turns, one iteration each, and are not finished: so far "
+                         f"{iterations_at(runs)} (of at most {sc.max_iter}). Every figure above is the best so "
+                         "far and will change as they go on.")
             table = Path(ws.results) / "table" / sc.name / "results.json"
             if table.is_file():
                 at = iterations_at(read_json(table).get("compare", {}))

@@ -212,9 +212,8 @@ def report(ws: Workspace, started: float | None = None) -> Path:
     conv = {n: (c[n].get("convergence") or {}) for n in RUNS}
     if all(conv.values()) and not res["compare_complete"]:
         notes.append(
-            "Convergence cannot be judged yet: the runs have not finished (integer-coded MDPSO at iteration "
-            f"{c['integer'].get('n_iter')}, GNN-aided MDPSO at {c['gnn'].get('n_iter')}); see the comparison's report "
-            "for their best objective so far against iterations and evaluations.")
+            f"Convergence cannot be judged yet, as the comparison has not finished: {iterations_at(c)}. See the "
+            "comparison's report for the best objective so far against iterations and evaluations.")
     elif all(conv.values()):
         notes.append(convergence_compared(c, res["n_dataset"], before_sqp=True))
     if ws.scale.name != "paper":

@@ -747,6 +747,60 @@ def test_compare_report_says_when_its_store_holds_fewer_missions_than_the_runs_e
     assert f"That is fewer than the {evaluated} the runs have evaluated" in report
 
 
+def test_reports_say_which_run_has_finished_and_which_goes_on():
+    """A run SPEC's stopping rules have ended is named as finished, with its rule; one the budget paused
+    is where it stands; the design table's copy of a record (no ``done``) reads the same."""
+    from studies.compare import finished, iterations_at, stopped_by
+
+    runs = {"integer": {"n_iter": 58, "stop_reason": "stall_feasible", "done": True},
+            "gnn": {"n_iter": 57, "stop_reason": "budget", "done": False}}
+    assert iterations_at(runs) == ("integer-coded MDPSO finished at iteration 58 (stall rule, feasible best), "
+                                   "GNN-aided MDPSO at iteration 57")
+    copy = {n: {k: v for k, v in r.items() if k != "done"} for n, r in runs.items()}
+    assert iterations_at(copy) == iterations_at(runs)
+    assert finished({"stop_reason": "max_iter"}) and not finished({"stop_reason": "budget"}) and not finished({})
+    assert stopped_by("max_iter") == "iteration cap" and stopped_by("something new") == "something new"
+
+
+def test_report_of_a_comparison_with_one_run_finished_says_the_other_goes_on_alone(pipeline, tmp_path):
+    """The finished comparison's records, with the GNN-aided run set back to one the budget paused: both
+    reports name the integer-coded run as finished by its rule and the other as still going."""
+    import shutil
+
+    src, _ = pipeline
+    for d in ("results", "renders"):
+        shutil.copytree(src / d, tmp_path / d)
+    ws = _ws(tmp_path)
+    path = ws.study_dir("compare") / "results.json"
+    res = read_json(path)
+    assert res["complete"] and res["runs"]["integer"]["done"]
+    res["complete"] = False
+    res["runs"]["gnn"].update(done=False, stop_reason="budget")
+    path.write_text(json.dumps(res))
+    studies.module("compare").report(ws)
+    report = (ws.study_dir("compare") / "report.md").read_text()
+    n_i, n_g = res["runs"]["integer"]["n_iter"], res["runs"]["gnn"]["n_iter"]
+    rule = {"stall_feasible": "stall rule, feasible best", "stall_infeasible": "stall rule, infeasible best",
+            "max_iter": "iteration cap"}[res["runs"]["integer"]["stop_reason"]]
+    assert f"integer-coded MDPSO finished at iteration {n_i} ({rule}), GNN-aided MDPSO at iteration {n_g}" in report
+    assert "GNN-aided MDPSO goes on alone" in report and "and are not finished" not in report
+    assert "| paused by the wall-clock budget |" in report
+    (again,) = studies.rewrite("compare", ws)  # --report-only: the status line again from the records
+    status = (f"integer-coded MDPSO: {n_i} iterations ({rule}); GNN-aided MDPSO: {n_g} iterations (paused by the "
+              "wall-clock budget)")
+    assert again["progress"] == status and status in (ws.study_dir("compare") / "report.md").read_text()
+    assert not again["complete"]
+    path = ws.study_dir("table") / "results.json"
+    table = read_json(path)
+    table["compare_complete"] = False
+    table["compare"]["gnn"]["stop_reason"] = "budget"
+    path.write_text(json.dumps(table))
+    studies.module("table").report(ws)
+    report = (ws.study_dir("table") / "report.md").read_text()
+    assert (f"Convergence cannot be judged yet, as the comparison has not finished: integer-coded MDPSO finished "
+            f"at iteration {n_i} ({rule}), GNN-aided MDPSO at iteration {n_g}.") in report
+
+
 def test_prerequisites_and_bad_input_are_named(tmp_path):
     ws = _ws(tmp_path)
     with pytest.raises(DesignError, match="survey"):
