@@ -166,7 +166,7 @@ def report(ws: Workspace, started: float | None = None) -> Path:
     rep.status(res, started)
     rep.para(scale_note(ws.scale))
     if not res["compare_complete"]:
-        rep.para(f"The optimizer comparison has not finished ({iterations_at(res['compare'])}): the optima "
+        rep.para(f"The optimizer comparison has not finished: {iterations_at(res['compare'])}. The optima "
                  "below are the best designs found so far, and the table, the fuel ratio and the renders will "
                  "change as it goes on.")
     rows = {n: design_row(Design.from_dict(cols[n]["design"])) for n in names}

@@ -797,8 +797,9 @@ def test_report_of_a_comparison_with_one_run_finished_says_the_other_goes_on_alo
     path.write_text(json.dumps(table))
     studies.module("table").report(ws)
     report = (ws.study_dir("table") / "report.md").read_text()
-    assert (f"Convergence cannot be judged yet, as the comparison has not finished: integer-coded MDPSO finished "
-            f"at iteration {n_i} ({rule}), GNN-aided MDPSO at iteration {n_g}.") in report
+    where = f"integer-coded MDPSO finished at iteration {n_i} ({rule}), GNN-aided MDPSO at iteration {n_g}."
+    assert f"The optimizer comparison has not finished: {where} The optima below" in report
+    assert f"Convergence cannot be judged yet, as the comparison has not finished: {where}" in report
 
 
 def test_prerequisites_and_bad_input_are_named(tmp_path):
