@@ -624,7 +624,7 @@ def _result(ws: Workspace, runs: dict, beta: float, beta_source: str, data: tupl
     """The comparison's results from its runs' records so far; ``initial``: per run that has not finished
     its first iteration, :func:`_initial_stored`."""
     sc = ws.scale
-    done = [n for n in RUNS if runs.get(n, {}).get("done")]
+    done = [n for n in RUNS if finished(runs.get(n, {}))]
     return {"name": NAME, "scale": sc.name, "complete": len(done) == len(RUNS),
             "progress": _progress(ws, runs, initial or {}),
             "runs": runs, "beta": beta, "beta_source": beta_source, "n_dataset": data[0], "dataset_sim_s": data[1],
@@ -901,7 +901,7 @@ def _pace(res: dict, sc) -> str:
     timed = (f"The latest run of the store simulated {tp['last_missions']} missions in "
              f"{tp['last_running_s'] / 60:.1f} min ({rate:.2f} missions a minute).")
     runs = res.get("runs", {})
-    live = [n for n in RUNS if not runs.get(n, {}).get("done")]
+    live = [n for n in RUNS if not finished(runs.get(n, {}))]
     left = {n: sc.max_iter - runs.get(n, {}).get("n_iter", 0) for n in live}
     per = {n: _iteration_costs(runs.get(n, {}).get("history", [])) for n in live}
     known = bool(live) and all(len(c) for c in per.values())
