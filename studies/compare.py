@@ -574,10 +574,14 @@ def refresh(ws: Workspace, res: dict) -> dict:
     finished iteration wrote; a run stopped by a signal (or a crash, or one still going) may have stored
     missions since, which the store count and the rate then include; the status line is written again
     from the records where every run has one.  A finished comparison's results are kept as they are (a
-    later study's missions would otherwise show in its rate)."""
+    later study's missions would otherwise show in its rate), but for the status line, written again from
+    its records (one written before the stop reasons had their reports' names gains them)."""
     from tnmjx.evaluate import Store
 
-    if res.get("complete") or not ws.store_path.is_file():
+    if res.get("complete"):
+        done = res.get("runs", {})
+        return {**res, "progress": _progress(ws, done, {})} if all(n in done for n in RUNS) else res
+    if not ws.store_path.is_file():
         return res
     costs = {n: c for n in RUNS if (c := Cost.load(cost_path(ws, n))) is not None}
     runs = _stall_at_checkpoints(ws, res.get("runs", {}))

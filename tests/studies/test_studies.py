@@ -1009,6 +1009,37 @@ def test_report_only_rewrites_every_finished_study_from_its_results(pipeline, tm
         assert len(st) == n_stored
 
 
+def test_report_only_names_a_finished_comparisons_stop_reasons_in_its_status_line(pipeline, tmp_path):
+    """A finished comparison whose status line was written with the optimizer's own stop reasons (as
+    results from before the reports named them): ``--report-only`` writes the line again from its
+    records, in the reports' words, in its results, its report and the results index."""
+    import shutil
+
+    from studies.compare import LABELS, RUNS, stopped_by
+
+    src, _ = pipeline
+    ws = _ws(tmp_path)
+    shutil.copytree(_ws(src).results, ws.results)
+    shutil.copytree(_ws(src).renders, ws.renders)
+    path = ws.study_dir("compare") / "results.json"
+    res = read_json(path)
+    assert res["complete"]
+    runs = res["runs"]
+    raw = "; ".join(f"{LABELS[n]}: {runs[n]['n_iter']} iterations ({runs[n]['stop_reason']})" for n in RUNS)
+    path.write_text(json.dumps({**res, "progress": raw}))
+    (again,) = studies.rewrite("compare", ws)
+    named = [f"{runs[n]['n_iter']} iterations ({stopped_by(runs[n]['stop_reason'])})" for n in RUNS]
+    assert all(stopped_by(runs[n]["stop_reason"]) != runs[n]["stop_reason"] for n in RUNS)
+    assert again["complete"] and again["progress"] != raw and all(p in again["progress"] for p in named)
+    assert read_json(path)["progress"] == again["progress"]
+    assert again["progress"] in (ws.study_dir("compare") / "report.md").read_text()
+    index = (ws.results / "README.md").read_text()
+    assert again["progress"] in index and raw not in index
+    # everything else in the finished results is kept as it was
+    assert {k: v for k, v in read_json(path).items() if k != "progress"} == {k: v for k, v in res.items()
+                                                                            if k != "progress"}
+
+
 def test_a_finished_study_run_again_keeps_the_wall_time_of_the_run_that_did_the_work(pipeline, tmp_path, capsys):
     import shutil
 
