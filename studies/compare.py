@@ -569,27 +569,24 @@ def physics_steps(store, costs: dict[str, Cost], t_end: float) -> dict:
 
 
 def refresh(ws: Workspace, res: dict) -> dict:
-    """``res`` brought up to date with the store, for ``--report-only``: an unfinished comparison's
-    missions in the store and its throughput are read again.  Its runs' records are what the last
-    finished iteration wrote; a run stopped by a signal (or a crash, or one still going) may have stored
-    missions since, which the store count and the rate then include; the status line is written again
-    from the records where every run has one.  A finished comparison's results are kept as they are (a
-    later study's missions would otherwise show in its rate), but for the status line, written again from
-    its records (one written before the stop reasons had their reports' names gains them)."""
+    """``res`` brought up to date for ``--report-only``.  The status line is written again from the runs'
+    records where every run has one (a status line written before the stop reasons had their reports'
+    names gains them; a run in its first iteration is described by what the run that stopped counted in
+    the store, which stays as it was written).  An unfinished comparison's missions in the store and its
+    throughput are read again: its runs' records are what the last finished iteration wrote, and a run
+    stopped by a signal (or a crash, or one still going) may have stored missions since, which the store
+    count and the rate then include.  A finished comparison's results are otherwise kept as they are (a
+    later study's missions would show in its rate)."""
     from tnmjx.evaluate import Store
 
-    if res.get("complete"):
-        done = res.get("runs", {})
-        return {**res, "progress": _progress(ws, done, {})} if all(n in done for n in RUNS) else res
-    if not ws.store_path.is_file():
+    records = res.get("runs", {})
+    if all(n in records for n in RUNS):
+        res = {**res, "progress": _progress(ws, records, {})}
+    if res.get("complete") or not ws.store_path.is_file():
         return res
     costs = {n: c for n in RUNS if (c := Cost.load(cost_path(ws, n))) is not None}
-    runs = _stall_at_checkpoints(ws, res.get("runs", {}))
-    # the status line again from the records, where every run has one (a run in its first iteration
-    # is described by what the run that stopped counted in the store, which stays as it was written)
-    progress = _progress(ws, runs, {}) if all(n in runs for n in RUNS) else res.get("progress", "")
     with Store(ws.store_path, readonly=True) as st:
-        return {**res, **_stored(st, costs, ws.scale), "runs": runs, "progress": progress}
+        return {**res, **_stored(st, costs, ws.scale), "runs": _stall_at_checkpoints(ws, records)}
 
 
 def _stall_at_checkpoints(ws: Workspace, runs: dict) -> dict:
