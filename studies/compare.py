@@ -543,7 +543,18 @@ def _stored(store, costs: dict[str, Cost], sc) -> dict:
     out = {"throughput": store_throughput(store.batches()), "store_missions": len(store)}
     if costs:
         out["steps"] = physics_steps(store, costs, sc.sim_config().mission.timeline.t_end)
+        out["pending"] = pending(store, costs)
     return out
+
+
+def pending(store, costs: dict[str, Cost]) -> int:
+    """The store's missions of an iteration no run has finished yet: those stored after the last mission any
+    run's :class:`Cost` counts (``costs``; a run stores its missions in the order it asks for them and
+    counts an iteration once it is finished, so these are a part-finished iteration's)."""
+    keys = [r["key"] for r in store.rows(("key",))]
+    seen = set().union(*(c.seen for c in costs.values()))
+    last = max((i for i, k in enumerate(keys) if key_hash(k) in seen), default=None)
+    return 0 if last is None else len(keys) - 1 - last
 
 
 def physics_steps(store, costs: dict[str, Cost], t_end: float) -> dict:
@@ -894,7 +905,9 @@ def _pace(res: dict, sc) -> str:
     latest run kept busy at once, where both are known, else at the latest run's rate of the store, or at
     the rate over all its runs where the latest simulated less than one iteration of both (an upper bound:
     a particle that revisits a stored design costs nothing, and the stall rule may stop a run early).  At
-    the least, the iterations the stall rule leaves each run (:func:`_to_stall`)."""
+    the least, the iterations the stall rule leaves each run (:func:`_to_stall`).  Where a run's latest
+    iteration cost far more or less than the median of its last three (a move to another machine, or dearer
+    designs), both estimates are given at the latest's cost too."""
     tp = res.get("throughput") or {}
     rate = tp.get("last_per_min")
     if not rate:
@@ -911,10 +924,14 @@ def _pace(res: dict, sc) -> str:
     busy = tp.get("last_busy") if known else None
     cap = f"the iterations left before the cap of {sc.max_iter} ({' + '.join(str(left[n]) for n in live)})"
     whose = "runs'" if len(live) > 1 else "run's"
+    # the latest iteration alone, where it is far from the median (the machine or the designs changed)
+    latest = {n: float(per[n][-1]) for n in live if known and abs(per[n][-1] - cost[n]) > DRIFT * cost[n]}
+    alone = ("" if not latest else "; the latest alone: "
+             + ", ".join(f"{LABELS[n]} {latest[n] / 3600:.2f}" for n in latest))
     costs = ("" if not known else f" The {whose} latest iterations took "
              + " and ".join(f"{cost[n] / 3600:.2f}" for n in live) + " worker-h of simulation each ("
              + ", ".join(LABELS[n] for n in live) + "; the median of the last "
-             + ("three" if among >= 3 else "ones counted") + ")")
+             + ("three" if among >= 3 else "ones counted") + alone + ")")
     if busy:
         per_iter_h = sum(cost.values()) / busy / 3600.0
         most_h = sum(left[n] * cost[n] for n in live) / busy / 3600.0
@@ -937,31 +954,50 @@ def _pace(res: dict, sc) -> str:
     beyond = ""
     if held is not None:
         extra = held - res["n_dataset"]
+        part = res.get("pending")
         beyond = (f"The evaluation store holds {held} missions, {extra} beyond the data set's {res['n_dataset']} "
-                  "(the comparison's so far, a part-finished iteration's included). ")
-        # the runs' evaluations, the shared initial population counted once (a design visited twice is rare)
+                  + ("(the comparison's so far, a part-finished iteration's included). " if part is None else
+                     "(the comparison's so far, all of the runs' finished iterations). " if not part else
+                     f"(the comparison's so far: {extra - part} of the runs' finished iterations and {part} of "
+                     "an iteration not finished yet). "))
+        # the runs' evaluations, the shared initial population counted once (a design visited twice is rare);
+        # against the stored missions of their finished iterations, where the part-finished one's are known
         n_evals = [r["n_evals"] for r in runs.values()]
         evaluated = sum(n_evals) - sc.pop * (len(n_evals) - 1)
-        if n_evals and extra < evaluated:
-            beyond += (f"That is fewer than the {evaluated} the runs have evaluated: missions simulated but not "
-                       "kept in the store (a machine taken away before its store was saved) are not simulated "
-                       "again, as each run goes on from its checkpoint; only a design visited again is. ")
+        kept = extra - (part or 0)
+        if n_evals and kept < evaluated:
+            beyond += (f"That is {evaluated - kept} fewer than the {evaluated} the runs have evaluated"
+                       + ("" if part is not None else " (or more: some of those stored may be of a part-finished "
+                          "iteration)")
+                       + ": missions simulated but not kept in the store (a machine taken away before its store "
+                       "was saved) are not simulated again, as each run goes on from its checkpoint; only a design "
+                       "visited again is. ")
     return (beyond + timed + ahead + "; designs already in the store cost nothing, and SPEC's stall rule may end a "
-            "run much sooner." + then + _to_stall(runs, live, cost if known else None, busy))
+            "run much sooner." + then + _to_stall(runs, live, cost if known else None, busy, latest))
+
+
+DRIFT = 0.25  # how far (a fraction of the median) the latest iteration's cost may be from it unremarked
 
 
 def _iteration_costs(history: list[dict], last: int = 3) -> np.ndarray:
     """The simulation time (worker-seconds) of each of a run's ``last`` iterations whose cost is known (from
-    the history's cumulative ``sim_s``, so not the first iteration counted); empty with none known."""
-    cum = [e["sim_s"] for e in history if e.get("sim_s") is not None]
+    the history's cumulative ``sim_s``); empty with none known.  The first iteration counted is known where
+    it is the run's first: one counted later may hold missions an uncounted iteration asked for (see
+    :class:`Cost`), so there the costs begin with the iteration after it."""
+    counted = [e for e in history if e.get("sim_s") is not None]
+    cum = [e["sim_s"] for e in counted]
+    if counted and counted[0].get("iteration") == 1:
+        cum = [0.0, *cum]
     return np.diff(cum)[-last:]
 
 
-def _to_stall(runs: dict, live: list[str], cost: dict[str, float] | None, busy: float | None) -> str:
+def _to_stall(runs: dict, live: list[str], cost: dict[str, float] | None, busy: float | None,
+              latest: dict[str, float] | None = None) -> str:
     """What SPEC's stall rule leaves each unfinished run (``live``): the iterations to its end if its best
     never improves again, and, with each run's ``cost`` of an iteration (worker-seconds), what they take in
-    worker-hours, and in wall hours at ``busy`` workers at once; "" unless every unfinished run's stall
-    count is known and its rule is on."""
+    worker-hours, and in wall hours at ``busy`` workers at once; with ``latest`` (the latest iteration's
+    cost of the runs where it is far from ``cost``), what they take at that cost too; "" unless every
+    unfinished run's stall count is known and its rule is on."""
     if not live or not all(runs.get(n, {}).get("stall", {}).get("iters") for n in live):
         return ""
     st = {n: runs[n]["stall"] for n in live}
@@ -977,10 +1013,14 @@ def _to_stall(runs: dict, live: list[str], cost: dict[str, float] | None, busy: 
              + f" more iteration{'' if len(live) == 1 and left[live[0]] == 1 else 's'}")
     if cost is None:
         return text + "."
-    total_h = sum(left[n] * cost[n] for n in live) / 3600.0
-    text += f": at the cost of {'their' if len(live) > 1 else 'its'} latest iterations, about {total_h:.0f} worker-h"
-    if busy:
-        text += f", some {total_h / busy:.0f} h on {busy:.2f} workers"
+    def took(at: dict[str, float]) -> str:
+        total_h = sum(left[n] * at[n] for n in live) / 3600.0
+        wall = f", some {total_h / busy:.0f} h on {busy:.2f} workers" if busy else ""
+        return f"about {total_h:.0f} worker-h{wall}"
+
+    text += f": at the cost of {'their' if len(live) > 1 else 'its'} latest iterations, {took(cost)}"
+    if latest:
+        text += f"; at the cost of the latest alone, {took({**cost, **latest})}"
     return text + (". That is the soonest the comparison can finish, as long as iterations cost what the latest "
                    "did; an improvement starts a run's count again.")
 

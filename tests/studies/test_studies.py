@@ -248,6 +248,18 @@ def test_pace_goes_by_every_run_of_the_store_when_the_latest_was_short():
     assert "stall rule ends" not in text  # records without their stall counts
 
 
+def test_iteration_costs_are_the_steps_of_the_cumulative_simulation_time():
+    from studies.compare import _iteration_costs
+
+    hist = [{"iteration": i, "best_f": 1.0, "sim_s": 10.0 * i * i} for i in range(1, 6)]  # 10, 30, 50, 70, 90
+    assert _iteration_costs(hist).tolist() == [50.0, 70.0, 90.0]
+    assert _iteration_costs(hist, last=9).tolist() == [10.0, 30.0, 50.0, 70.0, 90.0]  # the first too
+    # counted from iteration 3 on: the 3rd's own cost is not known (it may hold earlier iterations' missions)
+    late = [{k: v for k, v in e.items() if k != "sim_s" or e["iteration"] >= 3} for e in hist]
+    assert _iteration_costs(late, last=9).tolist() == [70.0, 90.0]
+    assert _iteration_costs(late[:3]).size == 0 and _iteration_costs([]).size == 0
+
+
 def test_pace_says_what_the_stall_rule_leaves_each_run():
     from studies.compare import _pace
 
@@ -275,9 +287,18 @@ def test_pace_says_what_the_stall_rule_leaves_each_run():
             "1e-05: so far integer-coded MDPSO has gone 3, GNN-aided MDPSO has gone 10.") in text
     assert "If neither improves again, they end after 12 and 5 more iterations" in text
     assert "about 22 worker-h, some 14 h on 1.60 workers. That is the soonest" in text
-    # the median of the last three iterations: one dear iteration among them does not move it
+    assert "the latest alone" not in text  # every iteration cost the same
+    # the median of the last three iterations: one dear iteration among them does not move it, and the
+    # estimates are given at its cost too (21 x 2 = 42 worker-h: 12 x 1 + 5 x 42 = 222 worker-h, 139 h on 1.6)
     runs["gnn"]["history"][-1]["sim_s"] += 20 * 7200.0
-    assert "1.00 and 2.00 worker-h" in _pace(res, sc)
+    text = _pace(res, sc)
+    assert ("took 1.00 and 2.00 worker-h of simulation each (integer-coded MDPSO, GNN-aided MDPSO; the median of "
+            "the last three; the latest alone: GNN-aided MDPSO 42.00): on the 1.60 workers") in text
+    assert ("about 22 worker-h, some 14 h on 1.60 workers; at the cost of the latest alone, about 222 worker-h, "
+            "some 139 h on 1.60 workers. That is the soonest") in text
+    runs["gnn"]["history"][-1]["sim_s"] -= 20 * 7200.0 - 0.2 * 7200.0  # within a quarter of the median
+    assert "the latest alone" not in _pace(res, sc)
+    runs["gnn"]["history"][-1]["sim_s"] -= 0.2 * 7200.0
     # without a busy count: the store's rate for the cap, worker-hours only for the stall rule
     text = _pace({**res, "throughput": {**tp, "last_busy": None}}, sc)
     assert "At that rate one iteration of both runs (200 missions) takes about 1.7 h" in text
@@ -738,13 +759,34 @@ def test_compare_report_says_when_its_store_holds_fewer_missions_than_the_runs_e
     assert res["runs"] and not res["complete"], res["progress"]
     path = ws.study_dir("compare") / "results.json"
     evaluated = sum(r["n_evals"] for r in res["runs"].values()) - ws.scale.pop * (len(res["runs"]) - 1)
-    assert res["store_missions"] - n_dataset >= evaluated  # the store holds every mission the runs evaluated
-    assert "fewer than the" not in (ws.study_dir("compare") / "report.md").read_text()
-    path.write_text(json.dumps({**read_json(path), "store_missions": n_dataset + 1}))
-    studies.module("compare").report(ws)
     report = (ws.study_dir("compare") / "report.md").read_text()
-    assert f"holds {n_dataset + 1} missions, 1 beyond the data set's {n_dataset}" in report
-    assert f"That is fewer than the {evaluated} the runs have evaluated" in report
+    assert res["store_missions"] - n_dataset - res["pending"] >= evaluated  # every mission the runs evaluated
+    assert "fewer than the" not in report
+    # the part-finished iteration's missions: those stored beyond the data set that no run's cost counts
+    cmp = studies.module("compare")
+    seen = set().union(*(cmp.Cost.load(cmp.cost_path(ws, n)).seen for n in res["runs"]))
+    with Store(ws.store_path) as st:
+        keys = [r["key"] for r in st.rows(("key", "created_at"))]
+    assert res["pending"] == sum(cmp.key_hash(k) not in seen for k in keys[n_dataset:])
+    extra = res["store_missions"] - n_dataset
+    assert (f"holds {res['store_missions']} missions, {extra} beyond the data set's {n_dataset} (the comparison's so "
+            + (f"far: {extra - res['pending']} of the runs' finished iterations and {res['pending']} of an iteration "
+               "not finished yet)" if res["pending"] else "far, all of the runs' finished iterations)")) in report
+    # a store short of the finished iterations' missions, with a part-finished one's stored
+    path.write_text(json.dumps({**read_json(path), "store_missions": n_dataset + 3, "pending": 2}))
+    cmp.report(ws)
+    report = (ws.study_dir("compare") / "report.md").read_text()
+    assert (f"holds {n_dataset + 3} missions, 3 beyond the data set's {n_dataset} (the comparison's so far: 1 of the "
+            "runs' finished iterations and 2 of an iteration not finished yet)") in report
+    assert f"That is {evaluated - 1} fewer than the {evaluated} the runs have evaluated:" in report
+    # results written before the part-finished iteration was counted: the shortfall is a lower bound
+    path.write_text(json.dumps({k: v for k, v in read_json(path).items() if k != "pending"}))
+    cmp.report(ws)
+    report = (ws.study_dir("compare") / "report.md").read_text()
+    assert (f"3 beyond the data set's {n_dataset} (the comparison's so far, a part-finished iteration's "
+            "included)") in report
+    assert (f"That is {evaluated - 3} fewer than the {evaluated} the runs have evaluated (or more: some of those "
+            "stored may be of a part-finished iteration):") in report
 
 
 def test_reports_say_which_run_has_finished_and_which_goes_on():
