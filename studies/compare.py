@@ -76,6 +76,9 @@ LABELS = {"integer": "integer-coded MDPSO", "gnn": "GNN-aided MDPSO"}
 CLOSE_KG = 1e-4
 #: SPEC section 9: convergence = best objective within this share of the history's range above its minimum.
 CONVERGED_SHARE = 0.005
+#: How far from the median of a run's last three iterations' cost (a share of it) the latest's may be before
+#: the report's estimates of what is left are given at the latest's cost too (:func:`_pace`).
+DRIFT = 0.25
 
 
 #: How the reports name each of MDPSO's stop reasons (``MDPSOResult.stop_reason``).
@@ -976,8 +979,6 @@ def _pace(res: dict, sc) -> str:
             "run much sooner." + then + _to_stall(runs, live, cost if known else None, busy, latest))
 
 
-DRIFT = 0.25  # how far (a fraction of the median) the latest iteration's cost may be from it unremarked
-
 
 def _iteration_costs(history: list[dict], last: int = 3) -> np.ndarray:
     """The simulation time (worker-seconds) of each of a run's ``last`` iterations whose cost is known (from
@@ -1013,6 +1014,7 @@ def _to_stall(runs: dict, live: list[str], cost: dict[str, float] | None, busy: 
              + f" more iteration{'' if len(live) == 1 and left[live[0]] == 1 else 's'}")
     if cost is None:
         return text + "."
+
     def took(at: dict[str, float]) -> str:
         total_h = sum(left[n] * at[n] for n in live) / 3600.0
         wall = f", some {total_h / busy:.0f} h on {busy:.2f} workers" if busy else ""
