@@ -979,7 +979,6 @@ def _pace(res: dict, sc) -> str:
             "run much sooner." + then + _to_stall(runs, live, cost if known else None, busy, latest))
 
 
-
 def _iteration_costs(history: list[dict], last: int = 3) -> np.ndarray:
     """The simulation time (worker-seconds) of each of a run's ``last`` iterations whose cost is known (from
     the history's cumulative ``sim_s``); empty with none known.  The first iteration counted is known where
