@@ -545,33 +545,35 @@ def _stored(store, costs: dict[str, Cost], sc) -> dict:
     (:func:`physics_steps`)."""
     out = {"throughput": store_throughput(store.batches()), "store_missions": len(store)}
     if costs:
-        out["steps"] = physics_steps(store, costs, sc.sim_config().mission.timeline.t_end)
-        out["pending"] = pending(store, costs)
+        rows = store.rows(("key", "timestep", "wall_time"))  # read and hashed once, for both
+        hashes = [key_hash(r["key"]) for r in rows]
+        out["steps"] = physics_steps(rows, hashes, costs, sc.sim_config().mission.timeline.t_end)
+        out["pending"] = pending(hashes, costs)
     return out
 
 
-def pending(store, costs: dict[str, Cost]) -> int:
-    """The store's missions of an iteration no run has finished yet: those stored after the last mission any
-    run's :class:`Cost` counts (``costs``; a run stores its missions in the order it asks for them and
-    counts an iteration once it is finished, so these are a part-finished iteration's)."""
-    keys = [r["key"] for r in store.rows(("key",))]
+def pending(hashes: list[str], costs: dict[str, Cost]) -> int:
+    """The store's missions of an iteration no run has finished yet (``hashes``: the store's keys hashed by
+    :func:`key_hash`, in the order stored): those stored after the last mission any run's :class:`Cost`
+    counts (``costs``; a run stores its missions in the order it asks for them and counts an iteration once
+    it is finished, so these are a part-finished iteration's)."""
     seen = set().union(*(c.seen for c in costs.values()))
-    last = max((i for i, k in enumerate(keys) if key_hash(k) in seen), default=None)
-    return 0 if last is None else len(keys) - 1 - last
+    last = max((i for i, h in enumerate(hashes) if h in seen), default=None)
+    return 0 if last is None else len(hashes) - 1 - last
 
 
-def physics_steps(store, costs: dict[str, Cost], t_end: float) -> dict:
+def physics_steps(rows: list[dict], hashes: list[str], costs: dict[str, Cost], t_end: float) -> dict:
     """Per run, the physics steps of the missions its simulation time counts (``costs``: each run's
     :class:`Cost`), read from the store: each design steps at its own stability bound
     (:func:`tnmjx.sim.mission.stable_timestep`, set by the body with the most thread stiffness for its mass), so a
     mission's simulation time goes with its steps, ``t_end`` / step.  Per run: the missions found in the
     store (``missions``), their mean step (s), mean steps a mission and stored simulation time
-    (worker-s); a run with none of its missions in the store is left out."""
-    rows = store.rows(("key", "timestep", "wall_time"))
+    (worker-s); a run with none of its missions in the store is left out.  ``rows``: the store's rows with
+    their ``timestep`` and ``wall_time``; ``hashes``: their keys hashed by :func:`key_hash`."""
     out = {}
     for name, cost in costs.items():
-        mine = np.array([(r["timestep"], r["wall_time"]) for r in rows
-                         if key_hash(r["key"]) in cost.seen and r["timestep"] and r["wall_time"] is not None],
+        mine = np.array([(r["timestep"], r["wall_time"]) for r, h in zip(rows, hashes, strict=True)
+                         if h in cost.seen and r["timestep"] and r["wall_time"] is not None],
                         dtype=float).reshape(-1, 2)
         if not len(mine):
             continue
