@@ -62,7 +62,9 @@ class Scale:
         pop, max_iter: MDPSO population and iteration budget (SPEC: 100, 200).
         n_sn: subgraph size of the recommender inside MDPSO (SPEC: 30).
         sqp_maxiter: SLSQP iterations of the refinement study.
-        sqp_step: forward-difference step of the refinement, in normalised coordinates.
+        sqp_step: forward-difference step of the refinement, in normalised coordinates (None: the step the
+            refinement's noise scan picks, :func:`tnmjx.optimize.noise_scan`).
+        sqp_scan_steps, sqp_scan_dirs: the noise scan's ladder of steps and its number of directions.
         width, height: render size, px.  video: write the mp4.
         seed: seed of the data set plan and of both optimizers.
     """
@@ -80,7 +82,9 @@ class Scale:
     max_iter: int = 200
     n_sn: int = 30
     sqp_maxiter: int = 10
-    sqp_step: float = 1e-3
+    sqp_step: float | None = None
+    sqp_scan_steps: tuple[float, ...] = (1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1)
+    sqp_scan_dirs: int = 2
     width: int = 960
     height: int = 720
     video: bool = True
@@ -97,10 +101,12 @@ class Scale:
 SCALES: dict[str, Scale] = {
     # seconds: a shortened mission, tiny budgets; exercises every entry point in the default test run
     "smoke": Scale(name="smoke", t_end=0.3, survey_subgraphs=2, survey_nodes=4, epochs=3, patience=0,
-                   pop=4, max_iter=2, n_sn=4, sqp_maxiter=1, width=160, height=120),
+                   pop=4, max_iter=2, n_sn=4, sqp_maxiter=1, sqp_scan_steps=(1e-6, 1e-5, 1e-2),
+                   sqp_scan_dirs=1, width=160, height=120),
     # minutes: the full mission at reference fidelity with small budgets (the default study, `make run`)
     "quick": Scale(name="quick", survey_subgraphs=3, survey_nodes=4, epochs=150, patience=50,
-                   pop=4, max_iter=3, n_sn=4, sqp_maxiter=1, width=640, height=480),
+                   pop=4, max_iter=3, n_sn=4, sqp_maxiter=1, sqp_scan_steps=(1e-6, 1e-5, 1e-2),
+                   sqp_scan_dirs=1, width=640, height=480),
     # hours: the study's sizes
     "paper": Scale(name="paper"),
 }

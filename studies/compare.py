@@ -529,7 +529,9 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
             runs[name] = _with_dataset(name, _with_cost(_record(result, ev, problems[name].space), cost), data)
             if runs[name]["done"]:
                 pending.remove(name)
-            write_unreported(ws, NAME, _result(ws, runs, beta, beta_source, data), started)
+            # with the store's figures as they stand: results a stop leaves before the next turn describe it too
+            write_unreported(ws, NAME, {**_result(ws, runs, beta, beta_source, data), **_stored(ev.store, costs, sc)},
+                             started)
         initial = {n: _initial_stored(ws, problems[n], ev) for n in RUNS
                    if n not in runs and not checkpoint_path(ws, n).is_file()}
         stored = _stored(ev.store, costs, sc)

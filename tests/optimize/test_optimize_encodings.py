@@ -22,6 +22,7 @@ from tnmjx.optimize import (
     load_psig20,
     minimize,
     mixed_sphere,
+    noise_scan,
     psig20_optimum,
     refine,
     refine_design,
@@ -260,6 +261,65 @@ def test_refine_respects_bounds():
     assert r.improved
     np.testing.assert_allclose(r.x, [1.0, 1.0], atol=1e-8)
     assert np.all((r.x >= 0) & (r.x <= 1))
+
+
+def rough(sigma: float, centre: float = 0.3):
+    """A bowl in [0, 1]^4 plus a roughness of standard deviation ``sigma`` that is a fixed function of the
+    point's bits, as a simulated capture's fuel is: any change of the point, however small, draws anew."""
+
+    def fn(x):
+        x = np.atleast_2d(np.asarray(x, dtype=float))
+        noise = [np.random.default_rng(list(r.view(np.uint32))).standard_normal() for r in x]
+        return np.sum((x - centre) ** 2, axis=1) + sigma * np.asarray(noise), np.zeros(len(x))
+
+    return fn
+
+
+def test_noise_scan_measures_the_roughness_and_picks_a_step_clear_of_it():
+    lo, hi, x0 = np.zeros(4), np.ones(4), np.full(4, 0.8)  # slope 1 a unit along the diagonal
+    for sigma in (1e-5, 1e-3):
+        sc = noise_scan(rough(sigma), x0, lo, hi, n_dirs=8)
+        assert sc.n_evals == 1 + 8 * 7 and sc.f.shape == (8, 7)
+        assert sigma / 2 < sc.sigma < 2 * sigma  # 16 draws at steps 1e-6 and 1e-5
+        k = list(sc.steps).index(sc.step)
+        assert not sc.noise_dominated and sc.change[k] > 10 * sc.sigma >= sc.change[k - 1]  # the smallest clear one
+    assert noise_scan(rough(1e-5), x0, lo, hi, n_dirs=8).step < sc.step  # the rougher, the longer the step
+    smooth = noise_scan(rough(0.0), x0, lo, hi)
+    # no noise: the spread at the small steps is the slope's (about 1e-5 a step of 1e-5), so the first step above
+    assert smooth.sigma < 2e-5 and smooth.step == 1e-4
+    flat = noise_scan(lambda x: (np.zeros(len(x)), np.zeros(len(x))), x0, lo, hi)
+    assert flat.noise_dominated and flat.step == 0.1  # nothing stands clear: the largest
+
+
+def test_noise_scan_gives_the_start_s_offset_from_its_neighbours_and_stays_in_the_box():
+    lo, hi = np.array([0.0, -2.0, 10.0]), np.array([1.0, 2.0, 20.0])
+    x0 = np.array([1.0, 0.0, 10.0])  # on an upper and a lower bound
+    seen = []
+
+    def fn(x):
+        seen.extend(x)
+        return np.full(len(x), 5.0), np.zeros(len(x))
+
+    sc = noise_scan(fn, x0, lo, hi, f0=4.0)  # a start that came out low: 1 below its neighbours
+    assert sc.bias == 1.0 and sc.sigma == 0.0 and sc.n_evals == 2 * 7 == len(seen)  # the start is not evaluated
+    seen = np.array(seen)
+    assert np.all((seen >= lo) & (seen <= hi)) and np.all(seen[:, 0] < 1.0) and np.all(seen[:, 2] > 10.0)
+    with pytest.raises(DesignError, match="steps"):
+        noise_scan(fn, x0, lo, hi, steps=(1e-5, 1e-2), n_dirs=1)  # one sample of the noise only
+    with pytest.raises(DesignError, match="steps"):
+        noise_scan(fn, x0, lo, hi, steps=(1e-6, 1e-5))  # nothing above the noise steps
+    with pytest.raises(DesignError, match="x0"):
+        noise_scan(fn, x0 + 1.0, lo, hi)
+
+
+def test_refine_at_the_scan_s_step_gains_where_a_tiny_step_measures_only_the_roughness():
+    lo, hi, x0 = np.zeros(4), np.ones(4), np.full(4, 0.8)
+    fn = rough(1e-5)
+    true = lambda x: float(np.sum((np.asarray(x) - 0.3) ** 2))
+    sc = noise_scan(fn, x0, lo, hi, n_dirs=4)
+    tiny, scanned = (refine(fn, x0, lo, hi, step=h, maxiter=10) for h in (1e-7, sc.step))
+    assert scanned.improved and true(scanned.x) < 0.01 * true(x0)
+    assert true(scanned.x) < true(tiny.x)
 
 
 def test_catalogue_size_matches():

@@ -98,6 +98,43 @@ def test_survey_data_set_and_beta(pipeline):
     np.testing.assert_allclose(ds.f, f)
 
 
+def test_refine_scans_the_noise_at_each_optimum_and_differences_at_its_step(pipeline):
+    from tnmjx.design import Design
+    from tnmjx.evaluate.keys import key_of, resolve
+
+    tmp, _ = pipeline
+    ws = _ws(tmp)
+    sc = ws.scale
+    res = read_json(ws.study_dir("refine") / "results.json")
+    cmp_runs = read_json(ws.study_dir("compare") / "results.json")["runs"]
+    ev = ws.evaluator()
+    try:
+        sim = resolve(ev.config.sim)
+        for name, r in res["runs"].items():
+            scan = r["scan"]
+            n_dirs, n_steps = np.shape(scan["f"])
+            assert (n_dirs, n_steps) == (sc.sqp_scan_dirs, len(sc.sqp_scan_steps))
+            assert scan["steps"] == sorted(sc.sqp_scan_steps) and r["step"] == scan["step"]  # the scan's step
+            assert scan["f0"] == r["f0"] == cmp_runs[name]["f"]  # the optimum itself, as the comparison found it
+            f = np.asarray(scan["f"])
+            small = f[:, np.asarray(scan["steps"]) <= scan["small"]]
+            assert scan["sigma"] == pytest.approx(small.std(ddof=1)) and scan["bias"] == pytest.approx(
+                small.mean() - r["f0"])
+            if r["gain_in_noise"] is not None:
+                assert r["gain_in_noise"] == pytest.approx((r["f0"] - r["f"]) / scan["sigma"])
+            # the scanned designs were simulated: in the store, with the objectives the scan records
+            combo = Design.from_dict(r["design0"]).combination
+            designs = [Design(tuple(x), combo) for x in np.reshape(scan["points"], (n_dirs * n_steps, -1))]
+            keys = [key_of(d, ev.scenario, sim) for d in designs]
+            assert len(ev.store.get(set(keys))) == n_dirs * n_steps
+            assert ev(designs)[0] == pytest.approx(f.ravel(), rel=1e-12)  # store lookups
+    finally:
+        ev.close()
+    report = (ws.study_dir("refine") / "report.md").read_text()
+    assert "Noise scan" in report and "noise floors" in report
+    assert (ws.study_dir("refine") / "noise_scan.png").is_file()
+
+
 def test_training_table_covers_every_lambda(pipeline):
     tmp, _ = pipeline
     ws = _ws(tmp)
@@ -993,7 +1030,10 @@ def test_report_only_writes_a_stopped_run_from_what_it_stored(pipeline, tmp_path
     assert not (ws.study_dir("compare") / "report.md").exists()
     path = ws.study_dir("compare") / "results.json"
     kept = read_json(path)
-    assert "store_missions" not in kept  # written between turns
+    # written between turns, with the store's figures of then (the interrupted turn's missions not among them)
+    with Store(ws.store_path) as st:
+        assert 0 < kept["store_missions"] <= len(st) and kept["throughput"]["missions"] > 0
+    assert set(kept["steps"]) == set(kept["runs"])
     # as results from before the stall counts were kept: --report-only reads them from the checkpoints
     kept["runs"] = {n: {k: v for k, v in r.items() if k != "stall"} for n, r in kept["runs"].items()}
     path.write_text(json.dumps(kept))

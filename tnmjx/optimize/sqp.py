@@ -7,6 +7,16 @@ batched call with n perturbed vectors (a backward step where the forward one
 would leave the box).  The result says whether the refined point beats the
 start under the optimizer's feasibility-first comparison; if it does not, the
 start is returned as the best.
+
+A simulated capture is not smooth at small scales: a change of a design in its
+last digits changes the contact sequence of net and debris, and the fuel with
+it, by about 1e-5 kg at the paper's fidelity, whatever the size of the change
+below about 1e-3 of a variable's range.  A forward difference at such a step
+measures that roughness, not the slope.  :func:`noise_scan` measures it at the
+start (the objective along random directions at a ladder of steps), gives the
+noise floor and picks the smallest step whose change stands clear of it, for
+:func:`refine` to use; it is written here (scipy's finite differences take a
+fixed step and estimate no noise).
 """
 
 from __future__ import annotations
@@ -172,3 +182,128 @@ def refine_design(evaluator: Evaluator, design: Design, **options) -> DesignRefi
     res = refine(fn, design.vector, variables.LOWER, variables.UPPER, **options)
     return DesignRefineResult(design, Design(tuple(res.x), combo), res)
 
+
+
+#: Steps of :func:`noise_scan`, in normalised coordinates: from steps whose change of the objective can
+#: only be noise (the slope is at most about 1e-2 kg per range) to a tenth of the range.
+SCAN_STEPS = (1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1)
+
+
+@dataclasses.dataclass(frozen=True)
+class NoiseScan:
+    """Outcome of :func:`noise_scan`.
+
+    Attributes:
+        steps: (S,) the steps, normalised coordinates, ascending.
+        f0: the objective at the start.
+        f: (D, S) the objective along each of the D directions at each step.
+        points: (D, S, n) the points evaluated there.
+        small: steps up to this one sample the noise only.
+        sigma: the noise floor: standard deviation of the objective at the small steps (0 where they agree;
+            the slope's change across them counts too, so this bounds the noise from above).
+        bias: their mean less ``f0``: how far the start lies below its neighbours (an optimum chosen among
+            many noisy evaluations lies low).
+        change: (S,) per step, the median over the directions of abs(f - the small steps' mean).
+        snr: the change a step must reach, in noise floors.
+        step: the smallest step above ``small`` whose change reaches ``snr * sigma`` (the largest step where none
+            does: ``noise_dominated``).
+        n_evals: evaluations used.
+    """
+
+    steps: np.ndarray
+    f0: float
+    f: np.ndarray
+    points: np.ndarray
+    small: float
+    sigma: float
+    bias: float
+    change: np.ndarray
+    snr: float
+    step: float
+    noise_dominated: bool
+    n_evals: int
+
+    def to_dict(self) -> dict:
+        """JSON-ready."""
+        return {"steps": self.steps.tolist(), "f0": self.f0, "f": self.f.tolist(), "points": self.points.tolist(),
+                "small": self.small,
+                "sigma": self.sigma, "bias": self.bias, "change": self.change.tolist(), "snr": self.snr,
+                "step": self.step, "noise_dominated": self.noise_dominated, "n_evals": self.n_evals}
+
+
+def noise_scan(
+    fn: VectorFn,
+    x0: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    *,
+    f0: float | None = None,
+    steps: tuple[float, ...] = SCAN_STEPS,
+    n_dirs: int = 2,
+    small: float = 1e-5,
+    snr: float = 10.0,
+    seed: int = 0,
+) -> NoiseScan:
+    """The objective of ``fn`` from ``x0`` along ``n_dirs`` random unit directions (normalised
+    coordinates, pointing into the box at a coordinate on its bound, clipped to it) at each of ``steps``,
+    in one batched call, and the forward-difference step it supports (see :class:`NoiseScan`).
+
+    Args:
+        fn: batched X (B, n) -> (f, v).
+        x0: (n,) start, inside the bounds.
+        f0: the objective at ``x0`` where known (else evaluated too).
+        steps: the ladder; at least two samples (directions x steps) at or below ``small``, and a step above it.
+        small: the largest step that samples the noise only.
+        snr: the change a chosen step must reach, in noise floors.
+        seed: of the directions.
+    """
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    x0 = np.asarray(x0, dtype=float)
+    n = lower.size
+    if x0.shape != (n,):
+        raise DesignError("x0", f"wrong shape {x0.shape}", f"({n},)")
+    if np.any(x0 < lower) or np.any(x0 > upper):
+        raise DesignError("x0", "start outside the bounds", "lower <= x0 <= upper")
+    steps_a = np.asarray(sorted(steps), dtype=float)
+    if not np.all((steps_a > 0) & (steps_a <= 1)):
+        raise DesignError("steps", f"{steps} not all in (0, 1]", "normalised steps in (0, 1]")
+    n_small = int(np.sum(steps_a <= small))
+    if n_dirs < 1 or n_dirs * n_small < 2 or n_small == len(steps_a):
+        raise DesignError("steps", f"{n_dirs} direction(s) x {n_small} step(s) <= {small:g} of {len(steps_a)}",
+                          f"at least two samples at steps <= {small:g} and a step above it")
+    span = upper - lower
+    u0 = (x0 - lower) / span
+    d = np.random.default_rng(seed).standard_normal((n_dirs, n))
+    d = np.where(u0 >= 1.0, -np.abs(d), np.where(u0 <= 0.0, np.abs(d), d))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    u = np.clip(u0 + steps_a[None, :, None] * d[:, None, :], 0.0, 1.0).reshape(-1, n)
+    x = np.clip(lower + u * span, lower, upper)
+    if f0 is None:
+        x = np.vstack([x0, x])
+    f, _ = fn(x)
+    f = np.asarray(f, dtype=float)
+    if f0 is None:
+        f0, f = float(f[0]), f[1:]
+    f = f.reshape(n_dirs, len(steps_a))
+    noise = f[:, :n_small].ravel()
+    if not np.all(np.isfinite(noise)):
+        raise DesignError("noise_scan", "the objective is not finite next to the start", "a finite objective")
+    mean, sigma = float(noise.mean()), float(noise.std(ddof=1))
+    change = np.median(np.abs(f - mean), axis=0)
+    above = [k for k in range(n_small, len(steps_a)) if np.isfinite(change[k]) and change[k] > snr * sigma]
+    k = above[0] if above else len(steps_a) - 1
+    points = (x[1:] if x.shape[0] > f.size else x).reshape(n_dirs, len(steps_a), n)
+    return NoiseScan(steps_a, float(f0), f, points, float(small), sigma, mean - float(f0), change, float(snr),
+                     float(steps_a[k]), not above, int(x.shape[0]))
+
+
+def scan_design(evaluator: Evaluator, design: Design, **options) -> NoiseScan:
+    """:func:`noise_scan` of a tether-net design's 17 continuous variables with its combination frozen."""
+    from tnmjx.design import variables
+
+    combo = design.combination
+
+    def fn(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return evaluator(designs_of(x, np.full(x.shape[0], combo)))
+
+    return noise_scan(fn, np.asarray(design.vector, dtype=float), variables.LOWER, variables.UPPER, **options)
