@@ -308,8 +308,10 @@ def test_noise_scan_gives_the_start_s_offset_from_its_neighbours_and_stays_in_th
         noise_scan(fn, x0, lo, hi, steps=(1e-5, 1e-2), n_dirs=1)  # one sample of the noise only
     with pytest.raises(DesignError, match="steps"):
         noise_scan(fn, x0, lo, hi, steps=(1e-6, 1e-5))  # nothing above the noise steps
-    with pytest.raises(DesignError, match="x0"):
+    with pytest.raises(DesignError, match="^x0: start outside the bounds"):
         noise_scan(fn, x0 + 1.0, lo, hi)
+    with pytest.raises(DesignError, match=r"^x0: wrong shape \(2,\) \(allowed: \(3,\)\)"):
+        refine(fn, x0[:2], lo, hi)
 
 
 def test_refine_at_the_scan_s_step_gains_where_a_tiny_step_measures_only_the_roughness():

@@ -60,6 +60,17 @@ class RefineResult:
     message: str
 
 
+def _checked(x0, lower, upper) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(lower, upper, x0) as float arrays; a start of the wrong shape or outside the bounds is refused."""
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    x0 = np.asarray(x0, dtype=float)
+    if x0.shape != lower.shape:
+        raise DesignError("x0", f"wrong shape {x0.shape}", f"{lower.shape}")
+    if np.any(x0 < lower) or np.any(x0 > upper):
+        raise DesignError("x0", "start outside the bounds", "lower <= x0 <= upper")
+    return lower, upper, x0
+
+
 def refine(
     fn: VectorFn,
     x0: np.ndarray,
@@ -79,13 +90,8 @@ def refine(
         step: forward-difference step in normalised coordinates.
         maxiter, ftol: SLSQP options.
     """
-    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
-    x0 = np.asarray(x0, dtype=float)
+    lower, upper, x0 = _checked(x0, lower, upper)
     n = lower.size
-    if x0.shape != (n,):
-        raise DesignError("x0", f"wrong shape {x0.shape}", f"({n},)")
-    if np.any(x0 < lower) or np.any(x0 > upper):
-        raise DesignError("x0", "start outside the bounds", "lower <= x0 <= upper")
     span = upper - lower
     cache: dict[bytes, tuple[float, float]] = {}
     counts = {"evals": 0, "calls": 0}
@@ -257,13 +263,8 @@ def noise_scan(
         snr: the change a chosen step must reach, in noise floors.
         seed: of the directions.
     """
-    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
-    x0 = np.asarray(x0, dtype=float)
+    lower, upper, x0 = _checked(x0, lower, upper)
     n = lower.size
-    if x0.shape != (n,):
-        raise DesignError("x0", f"wrong shape {x0.shape}", f"({n},)")
-    if np.any(x0 < lower) or np.any(x0 > upper):
-        raise DesignError("x0", "start outside the bounds", "lower <= x0 <= upper")
     steps_a = np.asarray(sorted(steps), dtype=float)
     if not np.all((steps_a > 0) & (steps_a <= 1)):
         raise DesignError("steps", f"{steps} not all in (0, 1]", "normalised steps in (0, 1]")
