@@ -84,7 +84,7 @@ class Scale:
     sqp_maxiter: int = 10
     sqp_step: float | None = None
     sqp_scan_steps: tuple[float, ...] = (1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1)
-    sqp_scan_dirs: int = 2
+    sqp_scan_dirs: int = 3
     width: int = 960
     height: int = 720
     video: bool = True

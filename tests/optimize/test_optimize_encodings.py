@@ -276,17 +276,17 @@ def rough(sigma: float, centre: float = 0.3):
 
 
 def test_noise_scan_measures_the_roughness_and_picks_a_step_clear_of_it():
-    lo, hi, x0 = np.zeros(4), np.ones(4), np.full(4, 0.8)  # slope 1 a unit along the diagonal
-    for sigma in (1e-5, 1e-3):
+    lo, hi, x0 = np.zeros(4), np.ones(4), np.full(4, 0.35)  # a slope of 0.1 a unit along each coordinate
+    for sigma in (1e-5, 1e-4):
         sc = noise_scan(rough(sigma), x0, lo, hi, n_dirs=8)
         assert sc.n_evals == 1 + 8 * 7 and sc.f.shape == (8, 7)
-        assert sigma / 2 < sc.sigma < 2 * sigma  # 16 draws at steps 1e-6 and 1e-5
+        assert sigma / 2 < sc.sigma < 2 * sigma  # 24 draws at steps 1e-6, 1e-5 and 1e-4
         k = list(sc.steps).index(sc.step)
         assert not sc.noise_dominated and sc.change[k] > 10 * sc.sigma >= sc.change[k - 1]  # the smallest clear one
     assert noise_scan(rough(1e-5), x0, lo, hi, n_dirs=8).step < sc.step  # the rougher, the longer the step
     smooth = noise_scan(rough(0.0), x0, lo, hi)
-    # no noise: the spread at the small steps is the slope's (about 1e-5 a step of 1e-5), so the first step above
-    assert smooth.sigma < 2e-5 and smooth.step == 1e-4
+    # no noise: the spread at the small steps is the slope's (below 1e-4 a step of 1e-4), so the first step above
+    assert smooth.sigma < 1e-4 and smooth.step == 1e-3
     flat = noise_scan(lambda x: (np.zeros(len(x)), np.zeros(len(x))), x0, lo, hi)
     assert flat.noise_dominated and flat.step == 0.1  # nothing stands clear: the largest
 
@@ -305,9 +305,9 @@ def test_noise_scan_gives_the_start_s_offset_from_its_neighbours_and_stays_in_th
     seen = np.array(seen)
     assert np.all((seen >= lo) & (seen <= hi)) and np.all(seen[:, 0] < 1.0) and np.all(seen[:, 2] > 10.0)
     with pytest.raises(DesignError, match="steps"):
-        noise_scan(fn, x0, lo, hi, steps=(1e-5, 1e-2), n_dirs=1)  # one sample of the noise only
+        noise_scan(fn, x0, lo, hi, steps=(1e-4, 1e-2), n_dirs=1)  # one sample of the noise only
     with pytest.raises(DesignError, match="steps"):
-        noise_scan(fn, x0, lo, hi, steps=(1e-6, 1e-5))  # nothing above the noise steps
+        noise_scan(fn, x0, lo, hi, steps=(1e-6, 1e-4))  # nothing above the noise steps
     with pytest.raises(DesignError, match="^x0: start outside the bounds"):
         noise_scan(fn, x0 + 1.0, lo, hi)
     with pytest.raises(DesignError, match=r"^x0: wrong shape \(2,\) \(allowed: \(3,\)\)"):

@@ -191,7 +191,8 @@ def refine_design(evaluator: Evaluator, design: Design, **options) -> DesignRefi
 
 
 #: Steps of :func:`noise_scan`, in normalised coordinates: from steps whose change of the objective can
-#: only be noise (the slope is at most about 1e-2 kg per range) to a tenth of the range.
+#: only be noise (up to 1e-4: at the paper's optima the slope is below about 1e-2 kg a range, so 1e-6 kg at most
+#: there, against a noise floor of a few 1e-6 kg) to a tenth of the range.
 SCAN_STEPS = (1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1)
 
 
@@ -246,7 +247,7 @@ def noise_scan(
     f0: float | None = None,
     steps: tuple[float, ...] = SCAN_STEPS,
     n_dirs: int = 2,
-    small: float = 1e-5,
+    small: float = 1e-4,
     snr: float = 10.0,
     seed: int = 0,
 ) -> NoiseScan:
