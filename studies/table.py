@@ -125,7 +125,10 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
                                                                  "n_evals_with_dataset", "wall_s", "f", "feasible",
                                                                  "history")}
                        for n in RUNS},
-           "compare_complete": cmp_res["complete"], "n_dataset": cmp_res["n_dataset"]}
+           "compare_complete": cmp_res["complete"], "n_dataset": cmp_res["n_dataset"],
+           # the refinement's noise scan at each optimum it started from
+           "noise": {n: {k: refined[n]["scan"][k] for k in ("sigma", "bias", "small")} for n in RUNS
+                     if "scan" in refined.get(n, {}) and refined[n]["design0"] == cmp_res["runs"][n]["best_design"]}}
     if not cmp_res["complete"]:
         res["stopped"] = "The optimizer comparison has not finished"
         res["resume"] = (f"run `tnmjx study compare --scale {ws.scale.name}` to go on with it, then this study "
@@ -205,6 +208,8 @@ def report(ws: Workspace, started: float | None = None) -> Path:
                  f"{fmt(b['outcome']['fuel'])} kg, {fmt(b.get('fuel_ratio'))} x the baseline's "
                  f"{fmt(cols['baseline']['outcome']['fuel'])} kg.")
     notes.append(_optima_compared(rows, cols))
+    if res.get("noise"):
+        notes.append(_noise_text(res["noise"], cols))
     if not cols["baseline"]["outcome"]["success"]:
         notes.append(f"The baseline itself is not a success in tnmjx (N_L = {cols['baseline']['outcome']['n_locked']}"
                      " of 12 at reference fidelity), so the fuel ratio compares a successful optimum with a "
@@ -225,6 +230,37 @@ def report(ws: Workspace, started: float | None = None) -> Path:
                  "soft contacts with a cylinder debris; the study's simulator and its contact model differ.")
     rep.bullets(notes)
     return rep.write()
+
+
+def _noise_text(noise: dict, cols: dict) -> str:
+    """What the refinement's noise scan says of the optima's objectives: the noise floor, how far each
+    optimum lies below (or above) its neighbours, against MDPSO's stall tolerance, and the two optima's fuel gap
+    in noise floors."""
+    from studies.compare import LABELS
+    from tnmjx.optimize import MDPSOParams
+
+    def times(x: float) -> str:
+        return f"{x:,.0f} times" if x >= 10 else f"{x:.2g} times"
+
+    def side(bias: float) -> str:
+        return f"{fmt(abs(bias), 2)} kg {'below' if bias >= 0 else 'above'} the mean of its neighbours"
+
+    each = "; ".join(f"{LABELS[n]} {fmt(z['sigma'], 2)} kg, its optimum {side(z['bias'])}" for n, z in noise.items())
+    floor = max(z["sigma"] for z in noise.values())
+    tol = MDPSOParams().stall_tol
+    text = ("The objective is rough at small scales (a change of a design in its last digits changes the contact "
+            "sequence, and the fuel with it): the refinement's noise scan puts its noise floor, the standard "
+            f"deviation of the objective within {next(iter(noise.values()))['small']:g} of a variable's range "
+            f"of each optimum, at {each}. An optimum picked among many such evaluations tends to be a favourable "
+            "draw, lying below its neighbours, its objective optimistic by about as much")
+    if floor > 0:
+        text += f"; MDPSO's stall tolerance of {tol:g} kg is {times(tol / floor)} the larger noise floor."
+        if len(noise) == 2 and all(n in cols for n in noise):
+            gap = abs(cols["integer"]["outcome"]["fuel"] - cols["gnn"]["outcome"]["fuel"])
+            text += f" The two optima's fuel differs by {times(gap / floor)} it."
+    else:
+        text += "."
+    return text
 
 
 def _optima_compared(rows: dict, cols: dict) -> str:

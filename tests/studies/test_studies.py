@@ -133,6 +133,10 @@ def test_refine_scans_the_noise_at_each_optimum_and_differences_at_its_step(pipe
     report = (ws.study_dir("refine") / "report.md").read_text()
     assert "Noise scan" in report and "noise floors" in report
     assert (ws.study_dir("refine") / "noise_scan.png").is_file()
+    # the design table, written after the refinement, says what the noise floor means for the optima
+    table = read_json(ws.study_dir("table") / "results.json")
+    assert table["noise"] == {n: {k: r["scan"][k] for k in ("sigma", "bias", "small")} for n, r in res["runs"].items()}
+    assert "the refinement's noise scan puts its noise floor" in (ws.study_dir("table") / "report.md").read_text()
 
 
 def test_training_table_covers_every_lambda(pipeline):
