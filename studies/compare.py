@@ -530,27 +530,72 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
             if runs[name]["done"]:
                 pending.remove(name)
             # with the store's figures as they stand: results a stop leaves before the next turn describe it too
-            write_unreported(ws, NAME, {**_result(ws, runs, beta, beta_source, data), **_stored(ev.store, costs, sc)},
-                             started)
+            write_unreported(ws, NAME, {**_result(ws, runs, beta, beta_source, data),
+                                        **_stored(ev.store, costs, sc, runs)}, started)
         initial = {n: _initial_stored(ws, problems[n], ev) for n in RUNS
                    if n not in runs and not checkpoint_path(ws, n).is_file()}
-        stored = _stored(ev.store, costs, sc)
+        stored = _stored(ev.store, costs, sc, runs)
     finally:
         ev.close()
     res = _result(ws, runs, beta, beta_source, data, initial)
     return finish(ws, sys.modules[__name__], {**res, **stored}, started)
 
 
-def _stored(store, costs: dict[str, Cost], sc) -> dict:
-    """What the report says of the evaluation store: its throughput, the missions it holds and, where the
-    runs' ``costs`` are known, the physics steps of each run's missions at scale ``sc``
-    (:func:`physics_steps`)."""
+def _stored(store, costs: dict[str, Cost], sc, runs: dict | None = None) -> dict:
+    """What the report says of the evaluation store: its throughput, the missions it holds, where the
+    runs' ``costs`` are known the physics steps of each run's missions at scale ``sc``
+    (:func:`physics_steps`), and where the ``runs``' records are given the roughness of the objective
+    about each one's best combination (:func:`roughness`)."""
+    from tnmjx.design import variables
+
     out = {"throughput": store_throughput(store.batches()), "store_missions": len(store)}
+    combos = {n: r["best_row"]["combination"] for n, r in (runs or {}).items() if "best_row" in r}
+    if not (costs or combos):
+        return out
+    names = ("key", "timestep", "wall_time") + (("combination", "success", "fuel")
+                                                + tuple(v.name for v in variables.CONTINUOUS) if combos else ())
+    rows = store.rows(names)  # read once, for each figure
     if costs:
-        rows = store.rows(("key", "timestep", "wall_time"))  # read and hashed once, for both
-        hashes = [key_hash(r["key"]) for r in rows]
+        hashes = [key_hash(r["key"]) for r in rows]  # hashed once, for both
         out["steps"] = physics_steps(rows, hashes, costs, sc.sim_config().mission.timeline.t_end)
         out["pending"] = pending(hashes, costs)
+    if combos:
+        out["roughness"] = roughness(rows, combos)
+    return out
+
+
+#: Distance bins of :func:`roughness`: normalised distance (each continuous variable divided by its range).
+ROUGH_BINS = (0.0, 1e-3, 3e-3, 1e-2)
+
+
+def roughness(rows: list[dict], combos: dict[str, int]) -> dict:
+    """Per run, how far apart in fuel two stored successful missions of its best combination (``combos``:
+    run -> combination) are against how close their designs are: per distance bin (:data:`ROUGH_BINS`), the
+    pairs and the median of their fuel differences, kg.  A difference that shrinks with the distance, in
+    proportion, is the objective's slope; one that does not is roughness (a change of a design in its last
+    digits changes the contact sequence, and the fuel with it).  ``rows``: the store's rows with their
+    combination, success, fuel and continuous variables."""
+    from scipy.spatial import cKDTree
+
+    from tnmjx.design import variables
+
+    names = [v.name for v in variables.CONTINUOUS]
+    lo, span = np.asarray(variables.LOWER), np.asarray(variables.UPPER) - np.asarray(variables.LOWER)
+    out = {}
+    for run, combo in combos.items():
+        mine = [r for r in rows if r["combination"] == combo and r["success"] and r["fuel"] is not None]
+        bins = []
+        if len(mine) > 1:
+            x = (np.array([[r[n] for n in names] for r in mine], dtype=float) - lo) / span
+            fuel = np.array([r["fuel"] for r in mine], dtype=float)
+            pairs = cKDTree(x).query_pairs(ROUGH_BINS[-1], output_type="ndarray")
+            d = np.linalg.norm(x[pairs[:, 0]] - x[pairs[:, 1]], axis=1)
+            df = np.abs(fuel[pairs[:, 0]] - fuel[pairs[:, 1]])
+            for a, b in zip(ROUGH_BINS[:-1], ROUGH_BINS[1:], strict=True):
+                m = (d >= a) & (d < b)
+                bins.append({"from": a, "to": b, "pairs": int(m.sum()),
+                             "median": float(np.median(df[m])) if m.any() else None})
+        out[run] = {"combination": int(combo), "missions": len(mine), "bins": bins}
     return out
 
 
@@ -604,7 +649,7 @@ def refresh(ws: Workspace, res: dict) -> dict:
         return res
     costs = {n: c for n in RUNS if (c := Cost.load(cost_path(ws, n))) is not None}
     with Store(ws.store_path, readonly=True) as st:
-        return {**res, **_stored(st, costs, ws.scale), "runs": _stall_at_checkpoints(ws, records)}
+        return {**res, **_stored(st, costs, ws.scale, records), "runs": _stall_at_checkpoints(ws, records)}
 
 
 def _stall_at_checkpoints(ws: Workspace, runs: dict) -> dict:
@@ -763,9 +808,9 @@ def report(ws: Workspace, started: float | None = None) -> Path:
                    "evaluations incl. data set", "simulation, worker-h", "simulation incl. data set, worker-h"],
                   rows)
         rep.para(simulation_time(res))
-        text = collapsed_text(runs)
-        if text:
-            rep.para(text)
+        for text in (collapsed_text(runs), roughness_text(res)):
+            if text:
+                rep.para(text)
         if res["complete"]:
             rep.para(convergence_compared(runs, res["n_dataset"]))
         else:
@@ -821,6 +866,47 @@ def collapsed_text(runs: dict) -> str:
             "A collapsed coordinate's zero range makes the hypercube ratio H, and so the diversity D_c, zero: "
             "gamma_c is at its largest, to no effect there. SPEC's MDPSO has no other move for a continuous "
             "variable; the SQP refinement (`tnmjx study refine`) is the step that can still change these values.")
+
+
+def roughness_text(res: dict) -> str:
+    """What the report says of the objective's roughness about each run's best combination
+    (:func:`roughness`) against MDPSO's stall tolerance; "" where no bin holds a pair."""
+    rough, runs = res.get("roughness", {}), res.get("runs", {})
+    parts, firsts, lasts, medians = [], [], [], []
+    for name in RUNS:
+        bins = [b for b in rough.get(name, {}).get("bins", []) if b["pairs"]]
+        if not bins:
+            continue
+        parts.append(f"{LABELS[name]} (combination {rough[name]['combination']}, {rough[name]['missions']} "
+                     "missions): " + ", ".join(f"{fmt(b['median'], 2)} kg {_apart(b)} ({b['pairs']} pairs)"
+                                               for b in bins))
+        firsts.append(bins[0]["median"])
+        lasts.append(bins[-1]["median"])
+        medians += [b["median"] for b in bins]
+    if not parts:
+        return ""
+    tol = next((r["stall"]["tol"] for r in runs.values() if "stall" in r), None)
+    text = ("How rough the objective is about each run's best combination, from the store: the median difference "
+            "in fuel between two of its successful missions, by how far apart their designs are (normalised "
+            "distance: each continuous variable divided by its range): " + "; ".join(parts) + ". ")
+    if all(f >= 0.5 * last for f, last in zip(firsts, lasts, strict=True)):
+        text += ("The difference barely shrinks with the distance, as it would in proportion were it the slope: "
+                 "it is roughness, a change of a design in its last digits changing the contact sequence of net and "
+                 "debris, and the fuel with it.")
+    else:
+        text += "The difference shrinks with the distance: there the slope shows through the roughness."
+    if tol is not None:
+        text += (f" MDPSO's stall tolerance of {tol:g} kg is {tol / min(medians):.2g} times the smallest of these "
+                 "medians, "
+                 "so a design drawn next to a run's best can beat it by more than the tolerance by luck and start "
+                 "the run's stall count again; the refinement's noise scan (`tnmjx study refine`) measures the "
+                 "noise floor at each optimum.")
+    return text
+
+
+def _apart(b: dict) -> str:
+    """A distance bin of :func:`roughness` in words."""
+    return f"under {b['to']:g} apart" if b["from"] == 0 else f"{b['from']:g} to {b['to']:g} apart"
 
 
 def _zero_diversity_since(history: list[dict]) -> int | None:

@@ -228,6 +228,43 @@ def test_compare_runs_share_the_initial_population(pipeline):
         assert r["stall"]["count"] == ck.state.stall_count
 
 
+def test_compare_roughness_tells_the_objective_s_roughness_from_its_slope():
+    from studies.compare import RUNS, roughness, roughness_text
+    from tnmjx.design import variables
+
+    rng = np.random.default_rng(3)
+    names = [v.name for v in variables.CONTINUOUS]
+    lo, span = np.asarray(variables.LOWER), np.asarray(variables.UPPER) - np.asarray(variables.LOWER)
+    centre = rng.uniform(0.2, 0.8, 17)
+    # a swarm closed in on one design, as at a run's end: designs 1e-4 to 1e-2 apart
+    u = centre + np.repeat([2e-4, 5e-4, 2e-3], 100)[:, None] * rng.uniform(-1, 1, (300, 17))
+
+    def rows(fuel, combination=164):
+        return [{"combination": combination, "success": True, "fuel": float(f),
+                 **dict(zip(names, lo + x * span, strict=True))} for x, f in zip(u, fuel, strict=True)]
+
+    slope = 0.01 + 1e-2 * u[:, 0]  # a slope of 1e-2 kg a range
+    rough = 0.01 + 5e-6 * rng.standard_normal(len(u))  # roughness only
+    # another combination's missions, and a failed one, are not counted
+    other = rows(rough, combination=3) + [{**rows(rough)[0], "success": False}]
+    out = roughness(rows(slope) + other, {"gnn": 164})["gnn"]
+    assert out["combination"] == 164 and out["missions"] == len(u)
+    assert [(b["from"], b["to"]) for b in out["bins"]] == [(0.0, 1e-3), (1e-3, 3e-3), (3e-3, 1e-2)]
+    assert sum(b["pairs"] for b in out["bins"]) <= len(u) * (len(u) - 1) // 2
+    med = [b["median"] for b in out["bins"]]
+    assert med[0] < med[1] < med[2] < 1e-2 * 1e-2  # the slope's differences grow with the distance
+    runs = {n: {"stall": {"count": 0, "iters": 15, "tol": 1e-5}} for n in RUNS}
+    assert "shrinks with the distance: there the slope shows" in roughness_text({"roughness": {"gnn": out},
+                                                                                 "runs": runs})
+    out = roughness(rows(rough), {"gnn": 164})["gnn"]
+    assert all(b["median"] == pytest.approx(5e-6 * 0.954, rel=0.3) for b in out["bins"])  # |N(0, 2 sigma^2)|
+    text = roughness_text({"roughness": {"gnn": out}, "runs": runs})
+    assert "barely shrinks with the distance" in text and "it is roughness" in text
+    smallest = min(b["median"] for b in out["bins"])
+    assert f"stall tolerance of 1e-05 kg is {1e-5 / smallest:.2g} times" in text
+    assert roughness_text({"roughness": roughness(rows(rough)[:1], {"gnn": 164}), "runs": runs}) == ""
+
+
 def _stall_count(history: list[dict], tol: float) -> int:
     """SPEC section 9's stall count after ``history``: iterations since the best last improved by more than
     ``tol`` (in v while infeasible, in f once feasible; becoming feasible is an improvement)."""
