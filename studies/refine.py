@@ -160,10 +160,13 @@ def report(ws: Workspace, started: float | None = None) -> Path:
     sc = ws.scale
     rep = Report("SQP refinement of both optima", ws, NAME)
     rep.status(res, started)
-    step = ("the step the noise scan picks" if sc.sqp_step is None else f"step {sc.sqp_step:g}")
+    runs = res.get("runs", {})
+    if runs and all("step" not in r for r in runs.values()):  # results from before the noise scan
+        step = "step 0.001 (these results predate the noise scan)"
+    else:
+        step = "the step the noise scan picks" if sc.sqp_step is None else f"step {sc.sqp_step:g}"
     rep.para(scale_note(sc) + f" SLSQP (scipy) inside the variable bounds, at most {sc.sqp_maxiter} iterations, "
              f"forward differences with {step} in normalised coordinates; combination frozen.")
-    runs = res.get("runs", {})
     scanned = {k: r for k, r in runs.items() if "scan" in r}
     if scanned:
         first = next(iter(scanned.values()))["scan"]
@@ -187,14 +190,15 @@ def report(ws: Workspace, started: float | None = None) -> Path:
     if rows:
         rep.table(["optimum", "f before", "f after", "change", "improved", "gain, noise floors", "SLSQP iterations",
                    "evaluations", "fuel after, kg", "success after", "SLSQP message"], rows)
-        if any(r["improved"] and (r.get("gain_in_noise") or 0.0) < 2.0 for r in runs.values()):
+        if any(r["improved"] and r.get("gain_in_noise") is not None and r["gain_in_noise"] < 2.0
+               for r in runs.values()):
             rep.para("An improvement of less than two noise floors is within the roughness of the objective: "
                      "the refined design is a luckier draw as much as a better design.")
     for name, caption in (("noise_scan.png", "Noise scan: change of the objective from each optimum against the "
                            "step, with the noise floor and the step chosen"),
                           ("refinement.png", "Change of each continuous variable, as a share of its range")):
         p = ws.study_dir(NAME) / name
-        if p.is_file():
+        if p.is_file() and (scanned or name != "noise_scan.png"):  # not a scan left by other results
             rep.figure(p, caption)
     return rep.write()
 

@@ -139,6 +139,23 @@ def test_refine_scans_the_noise_at_each_optimum_and_differences_at_its_step(pipe
     assert "the refinement's noise scan puts its noise floor" in (ws.study_dir("table") / "report.md").read_text()
 
 
+def test_refine_report_of_results_from_before_the_noise_scan(pipeline, tmp_path):
+    import shutil
+
+    src, _ = pipeline
+    ws = _ws(tmp_path)
+    shutil.copytree(_ws(src).study_dir("refine"), ws.study_dir("refine"), dirs_exist_ok=True)
+    path = ws.study_dir("refine") / "results.json"
+    res = read_json(path)
+    new = ("scan", "step", "gain_in_noise")
+    old = {n: {k: v for k, v in r.items() if k not in new} for n, r in res["runs"].items()}
+    path.write_text(json.dumps({**res, "runs": old}))
+    studies.rewrite("refine", ws)
+    report = (ws.study_dir("refine") / "report.md").read_text()
+    assert "step 0.001 (these results predate the noise scan)" in report
+    assert "Noise scan" not in report and "luckier draw" not in report and "| - |" in report
+
+
 def test_training_table_covers_every_lambda(pipeline):
     tmp, _ = pipeline
     ws = _ws(tmp)
