@@ -564,8 +564,11 @@ def _stored(store, costs: dict[str, Cost], sc, runs: dict | None = None) -> dict
     return out
 
 
-#: Distance bins of :func:`roughness`: normalised distance (each continuous variable divided by its range).
-ROUGH_BINS = (0.0, 1e-3, 3e-3, 1e-2)
+#: Distance bins of :func:`roughness`: normalised distance (each continuous variable divided by its range);
+#: the report's text reads those up to :data:`ROUGH_NEAR`, where a slope of 1e-2 kg a range moves the fuel by
+#: 1e-4 kg at most, the figure all of them.
+ROUGH_BINS = (0.0, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1)
+ROUGH_NEAR = 1e-2
 
 
 def roughness(rows: list[dict], combos: dict[str, int]) -> dict:
@@ -767,8 +770,44 @@ def plot(ws: Workspace) -> list[Path]:
         _plain_log_ticks(ax)
         ax.legend(fontsize=8)
     fig.suptitle("MDPSO convergence (dotted: iteration of convergence)")
-    p = save_figure(fig, ws.study_dir(NAME) / "convergence.png")
-    return [p]
+    out = [save_figure(fig, ws.study_dir(NAME) / "convergence.png")]
+    if _rough_points(res):
+        out.append(_plot_roughness(plt, res, ws.study_dir(NAME) / "roughness.png"))
+    return out
+
+
+def _rough_points(res: dict) -> dict:
+    """Per run, the (distance, median) points of its :func:`roughness` bins that hold a pair; a bin is drawn at
+    its geometric centre, the first (from 0) at half its upper edge."""
+    pts = {}
+    for name in RUNS:
+        bins = [b for b in res.get("roughness", {}).get(name, {}).get("bins", []) if b["pairs"]]
+        if bins:
+            pts[name] = [((b["from"] * b["to"]) ** 0.5 if b["from"] else b["to"] / 2, b["median"], b["pairs"])
+                         for b in bins]
+    return pts
+
+
+def _plot_roughness(plt, res: dict, path: Path) -> Path:
+    """The median fuel difference of nearby stored missions of each run's best combination against their
+    distance (log-log), with MDPSO's stall tolerance."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for name, pts in _rough_points(res).items():
+        d, m, n = (np.array(c, dtype=float) for c in zip(*pts, strict=True))
+        combo = res["roughness"][name]["combination"]
+        ax.loglog(d, m, "o-", label=f"{LABELS[name]} (combination {combo})")
+        above = name == "gnn"  # one run's counts above its points, the other's below, so they do not collide
+        for x, y, k in zip(d, m, n, strict=True):
+            ax.annotate(f"{k:.0f}", (x, y), textcoords="offset points", xytext=(-4, 5) if above else (4, -11),
+                        ha="right" if above else "left", fontsize=7)
+    tol = next((r["stall"]["tol"] for r in res.get("runs", {}).values() if "stall" in r), None)
+    if tol is not None:
+        ax.axhline(tol, color="k", ls="--", lw=0.8, label=f"MDPSO stall tolerance {tol:g} kg")
+    ax.set_xlabel("distance between two designs (each variable / its range)")
+    ax.set_ylabel("median fuel difference, kg")
+    ax.legend(fontsize=8)
+    fig.suptitle("Roughness of the objective near each run's best (numbers: pairs of stored missions)", fontsize=10)
+    return save_figure(fig, path)
 
 
 def _plain_log_ticks(ax) -> None:
@@ -835,6 +874,10 @@ def report(ws: Workspace, started: float | None = None) -> Path:
                      "that the comparison runs end to end, not which optimizer is better.")
     if not res["complete"]:
         rep.para(_pace(res, sc))
+    p = ws.study_dir(NAME) / "roughness.png"
+    if p.is_file() and _rough_points(res):
+        rep.figure(p, "Median fuel difference between nearby stored successful missions of each run's best "
+                      "combination against their distance, with MDPSO's stall tolerance")
     p = ws.study_dir(NAME) / "convergence.png"
     if p.is_file():
         rep.figure(p, "Best objective against iterations (left), function evaluations (middle) and simulation "
@@ -874,7 +917,7 @@ def roughness_text(res: dict) -> str:
     rough, runs = res.get("roughness", {}), res.get("runs", {})
     parts, firsts, lasts, medians = [], [], [], []
     for name in RUNS:
-        bins = [b for b in rough.get(name, {}).get("bins", []) if b["pairs"]]
+        bins = [b for b in rough.get(name, {}).get("bins", []) if b["pairs"] and b["to"] <= ROUGH_NEAR]
         if not bins:
             continue
         parts.append(f"{LABELS[name]} (combination {rough[name]['combination']}, {rough[name]['missions']} "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from dataclasses import replace as dataclasses_replace
@@ -245,8 +246,9 @@ def test_compare_runs_share_the_initial_population(pipeline):
         assert r["stall"]["count"] == ck.state.stall_count
 
 
-def test_compare_roughness_tells_the_objective_s_roughness_from_its_slope():
-    from studies.compare import RUNS, roughness, roughness_text
+def test_compare_roughness_tells_the_objective_s_roughness_from_its_slope(tmp_path):
+    from studies.common import pyplot
+    from studies.compare import RUNS, _plot_roughness, _rough_points, roughness, roughness_text
     from tnmjx.design import variables
 
     rng = np.random.default_rng(3)
@@ -266,20 +268,29 @@ def test_compare_roughness_tells_the_objective_s_roughness_from_its_slope():
     other = rows(rough, combination=3) + [{**rows(rough)[0], "success": False}]
     out = roughness(rows(slope) + other, {"gnn": 164})["gnn"]
     assert out["combination"] == 164 and out["missions"] == len(u)
-    assert [(b["from"], b["to"]) for b in out["bins"]] == [(0.0, 1e-3), (1e-3, 3e-3), (3e-3, 1e-2)]
+    assert [(b["from"], b["to"]) for b in out["bins"]] == [(0.0, 1e-3), (1e-3, 3e-3), (3e-3, 1e-2), (1e-2, 3e-2),
+                                                            (3e-2, 1e-1)]
     assert sum(b["pairs"] for b in out["bins"]) <= len(u) * (len(u) - 1) // 2
-    med = [b["median"] for b in out["bins"]]
-    assert med[0] < med[1] < med[2] < 1e-2 * 1e-2  # the slope's differences grow with the distance
+    med = [b["median"] for b in out["bins"] if b["pairs"]]
+    assert len(med) >= 3 and all(a < b for a, b in itertools.pairwise(med))  # the slope's grow with the distance
+    assert all(b["median"] < 1e-2 * b["to"] for b in out["bins"] if b["pairs"])
     runs = {n: {"stall": {"count": 0, "iters": 15, "tol": 1e-5}} for n in RUNS}
     assert "shrinks with the distance: there the slope shows" in roughness_text({"roughness": {"gnn": out},
                                                                                  "runs": runs})
     out = roughness(rows(rough), {"gnn": 164})["gnn"]
-    assert all(b["median"] == pytest.approx(5e-6 * 0.954, rel=0.3) for b in out["bins"])  # |N(0, 2 sigma^2)|
+    near = [b for b in out["bins"] if b["pairs"] and b["to"] <= 1e-2]  # what the text reads
+    assert len(near) == 3 and all(b["median"] == pytest.approx(5e-6 * 0.954, rel=0.3) for b in near)  # |N(0, 2s^2)|
     text = roughness_text({"roughness": {"gnn": out}, "runs": runs})
     assert "barely shrinks with the distance" in text and "it is roughness" in text
-    smallest = min(b["median"] for b in out["bins"])
+    smallest = min(b["median"] for b in near)
     assert f"stall tolerance of 1e-05 kg is {1e-5 / smallest:.2g} times" in text
     assert roughness_text({"roughness": roughness(rows(rough)[:1], {"gnn": 164}), "runs": runs}) == ""
+    # the figure: a point per bin that holds a pair, at the bin's centre
+    res = {"roughness": {"gnn": out}, "runs": runs}
+    pts = _rough_points(res)["gnn"]
+    assert [p[0] for p in pts] == pytest.approx([5e-4, 3e-3 ** 0.5 * 1e-3 ** 0.5, 3e-3 ** 0.5 * 1e-2 ** 0.5,
+                                                 1e-2 ** 0.5 * 3e-2 ** 0.5][:len(pts)])
+    assert _plot_roughness(pyplot(), res, tmp_path / "roughness.png").stat().st_size > 10_000
 
 
 def _stall_count(history: list[dict], tol: float) -> int:
