@@ -83,6 +83,7 @@ class Scale:
     n_sn: int = 30
     sqp_maxiter: int = 10
     sqp_step: float | None = None
+    # tnmjx.optimize.SCAN_STEPS, spelled out: this module imports no tnmjx at start-up (a test keeps them equal)
     sqp_scan_steps: tuple[float, ...] = (1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1)
     sqp_scan_dirs: int = 3
     width: int = 960

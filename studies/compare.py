@@ -583,13 +583,12 @@ def roughness(rows: list[dict], combos: dict[str, int]) -> dict:
     from tnmjx.design import variables
 
     names = [v.name for v in variables.CONTINUOUS]
-    lo, span = np.asarray(variables.LOWER), np.asarray(variables.UPPER) - np.asarray(variables.LOWER)
     out = {}
     for run, combo in combos.items():
         mine = [r for r in rows if r["combination"] == combo and r["success"] and r["fuel"] is not None]
         bins = []
         if len(mine) > 1:
-            x = (np.array([[r[n] for n in names] for r in mine], dtype=float) - lo) / span
+            x = variables.normalize(np.array([[r[n] for n in names] for r in mine], dtype=float))
             fuel = np.array([r["fuel"] for r in mine], dtype=float)
             pairs = cKDTree(x).query_pairs(ROUGH_BINS[-1], output_type="ndarray")
             d = np.linalg.norm(x[pairs[:, 0]] - x[pairs[:, 1]], axis=1)
@@ -800,7 +799,7 @@ def _plot_roughness(plt, res: dict, path: Path) -> Path:
         for x, y, k in zip(d, m, n, strict=True):
             ax.annotate(f"{k:.0f}", (x, y), textcoords="offset points", xytext=(-4, 5) if above else (4, -11),
                         ha="right" if above else "left", fontsize=7)
-    tol = next((r["stall"]["tol"] for r in res.get("runs", {}).values() if "stall" in r), None)
+    tol = _stall_tol(res.get("runs", {}))
     if tol is not None:
         ax.axhline(tol, color="k", ls="--", lw=0.8, label=f"MDPSO stall tolerance {tol:g} kg")
     ax.set_xlabel("distance between two designs (each variable / its range)")
@@ -928,7 +927,7 @@ def roughness_text(res: dict) -> str:
         medians += [b["median"] for b in bins]
     if not parts:
         return ""
-    tol = next((r["stall"]["tol"] for r in runs.values() if "stall" in r), None)
+    tol = _stall_tol(runs)
     text = ("How rough the objective is about each run's best combination, from the store: the median difference "
             "in fuel between two of its successful missions, by how far apart their designs are (normalised "
             "distance: each continuous variable divided by its range): " + "; ".join(parts) + ". ")
@@ -945,6 +944,11 @@ def roughness_text(res: dict) -> str:
                  "the run's stall count again; the refinement's noise scan (`tnmjx study refine`) measures the "
                  "noise floor at each optimum.")
     return text
+
+
+def _stall_tol(runs: dict) -> float | None:
+    """MDPSO's stall tolerance as the runs' records keep it (None where none has its stall count)."""
+    return next((r["stall"]["tol"] for r in runs.values() if "stall" in r), None)
 
 
 def _apart(b: dict) -> str:

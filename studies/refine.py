@@ -170,13 +170,13 @@ def report(ws: Workspace, started: float | None = None) -> Path:
     scanned = {k: r for k, r in runs.items() if "scan" in r}
     if scanned:
         first = next(iter(scanned.values()))["scan"]
-        ladder, small = ", ".join(f"{h:g}" for h in first["steps"]), first["small"]
+        ladder, small, snr = ", ".join(f"{h:g}" for h in first["steps"]), first["small"], first["snr"]
         rep.para(f"Noise scan, before each refinement: the objective from the optimum along {sc.sqp_scan_dirs} "
                  f"random direction(s) (normalised coordinates, into the box where the optimum is on a bound) at "
                  f"steps {ladder}. The steps up to {small:g} give the noise floor (their standard deviation) and the "
                  "optimum's offset from its neighbours (their mean less the optimum's objective: an optimum picked "
                  "among many rough evaluations lies low); the differences take the smallest larger step whose "
-                 "median change stands ten noise floors clear.")
+                 f"median change stands {snr:g} noise floors clear.")
         rep.table(["optimum", "noise floor, kg", "optimum below its neighbours by, kg", "step", "noise-dominated",
                    "scan evaluations"],
                   [[r["label"], r["scan"]["sigma"], r["scan"]["bias"], r["step"], r["scan"]["noise_dominated"],

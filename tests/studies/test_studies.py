@@ -133,6 +133,9 @@ def test_refine_scans_the_noise_at_each_optimum_and_differences_at_its_step(pipe
         ev.close()
     report = (ws.study_dir("refine") / "report.md").read_text()
     assert "Noise scan" in report and "noise floors" in report
+    from tnmjx.optimize import SCAN_STEPS
+
+    assert SCALES["paper"].sqp_scan_steps == SCAN_STEPS  # the paper scale scans the full ladder
     assert (ws.study_dir("refine") / "noise_scan.png").is_file()
     # the design table, written after the refinement, says what the noise floor means for the optima
     table = read_json(ws.study_dir("table") / "results.json")

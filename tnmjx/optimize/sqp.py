@@ -180,14 +180,17 @@ def refine_design(evaluator: Evaluator, design: Design, **options) -> DesignRefi
     """
     from tnmjx.design import variables
 
-    combo = design.combination
+    res = refine(_frozen(evaluator, design.combination), design.vector, variables.LOWER, variables.UPPER, **options)
+    return DesignRefineResult(design, Design(tuple(res.x), design.combination), res)
+
+
+def _frozen(evaluator: Evaluator, combo: int) -> VectorFn:
+    """The evaluator as a batched function of the 17 continuous variables, combination ``combo`` frozen."""
 
     def fn(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return evaluator(designs_of(x, np.full(x.shape[0], combo)))
 
-    res = refine(fn, design.vector, variables.LOWER, variables.UPPER, **options)
-    return DesignRefineResult(design, Design(tuple(res.x), combo), res)
-
+    return fn
 
 
 #: Steps of :func:`noise_scan`, in normalised coordinates: from steps whose change of the objective can
@@ -279,9 +282,8 @@ def noise_scan(
     d = np.where(u0 >= 1.0, -np.abs(d), np.where(u0 <= 0.0, np.abs(d), d))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     u = np.clip(u0 + steps_a[None, :, None] * d[:, None, :], 0.0, 1.0).reshape(-1, n)
-    x = np.clip(lower + u * span, lower, upper)
-    if f0 is None:
-        x = np.vstack([x0, x])
+    points = np.clip(lower + u * span, lower, upper)
+    x = points if f0 is not None else np.vstack([x0, points])
     f, _ = fn(x)
     f = np.asarray(f, dtype=float)
     if f0 is None:
@@ -294,18 +296,13 @@ def noise_scan(
     change = np.median(np.abs(f - mean), axis=0)
     above = [k for k in range(n_small, len(steps_a)) if np.isfinite(change[k]) and change[k] > snr * sigma]
     k = above[0] if above else len(steps_a) - 1
-    points = (x[1:] if x.shape[0] > f.size else x).reshape(n_dirs, len(steps_a), n)
-    return NoiseScan(steps_a, float(f0), f, points, float(small), sigma, mean - float(f0), change, float(snr),
-                     float(steps_a[k]), not above, int(x.shape[0]))
+    return NoiseScan(steps_a, float(f0), f, points.reshape(n_dirs, len(steps_a), n), float(small), sigma,
+                     mean - float(f0), change, float(snr), float(steps_a[k]), not above, int(x.shape[0]))
 
 
 def scan_design(evaluator: Evaluator, design: Design, **options) -> NoiseScan:
     """:func:`noise_scan` of a tether-net design's 17 continuous variables with its combination frozen."""
     from tnmjx.design import variables
 
-    combo = design.combination
-
-    def fn(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return evaluator(designs_of(x, np.full(x.shape[0], combo)))
-
-    return noise_scan(fn, np.asarray(design.vector, dtype=float), variables.LOWER, variables.UPPER, **options)
+    return noise_scan(_frozen(evaluator, design.combination), np.asarray(design.vector, dtype=float),
+                      variables.LOWER, variables.UPPER, **options)
