@@ -65,6 +65,9 @@ class Scale:
         sqp_step: forward-difference step of the refinement, in normalised coordinates (None: the step the
             refinement's noise scan picks, :func:`tnmjx.optimize.noise_scan`).
         sqp_scan_steps, sqp_scan_dirs: the noise scan's ladder of steps and its number of directions.
+        sqp_scan_small, sqp_scan_snr: the largest step of the scan that samples the noise only, and the
+            change, in noise floors, that the step it picks must reach (``small`` and ``snr`` of
+            :func:`tnmjx.optimize.noise_scan`).
         width, height: render size, px.  video: write the mp4.
         seed: seed of the data set plan and of both optimizers.
     """
@@ -86,6 +89,8 @@ class Scale:
     # tnmjx.optimize.SCAN_STEPS, spelled out: this module imports no tnmjx at start-up (a test keeps them equal)
     sqp_scan_steps: tuple[float, ...] = (1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1)
     sqp_scan_dirs: int = 3
+    sqp_scan_small: float = 1e-4
+    sqp_scan_snr: float = 10.0
     width: int = 960
     height: int = 720
     video: bool = True
@@ -323,7 +328,8 @@ class Report:
         this run of the study.
 
         From ``res``: ``complete`` and ``progress``; ``wall_s``: without ``started``, the wall time of the
-        run that wrote the results (if known); ``stopped``: why an incomplete run ended, if not its
+        latest run that worked on the results (if known; a study resumed from the store and checkpoints
+        after a stop took its earlier runs' time as well); ``stopped``: why an incomplete run ended, if not its
         wall-clock budget (a report written again from the store after a stopped run); ``resume``: how to
         go on, where not by running the study again.
         """
@@ -338,7 +344,8 @@ class Report:
         if started is not None:
             self.para(f"Wall time of this run: {(time.monotonic() - started) / 60:.1f} min.")
         elif wall_s is not None:
-            self.para(f"Wall time of the run that computed these results: {wall_s / 60:.1f} min.")
+            self.para(f"Wall time of the latest run that worked on these results: {wall_s / 60:.1f} min "
+                      "(a study resumed after a stop took its earlier runs' time as well, which is not in it).")
 
     def heading(self, text: str, level: int = 2) -> None:
         self.lines += ["#" * level + " " + text, ""]

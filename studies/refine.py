@@ -55,9 +55,9 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     path = ws.study_dir(NAME) / "results.json"
     old = read_json(path).get("runs", {}) if path.is_file() else {}
     # a refinement is kept only for the optimum it started from (the comparison may have been run again)
-    # and where it has its noise scan (one from before the scan is done again)
+    # and where it has a noise scan of this scale's settings (one from before the scan is done again)
     runs = {k: v for k, v in old.items()
-            if v.get("done") and "scan" in v and k in cmp_res["runs"]
+            if v.get("done") and _scanned_as(v.get("scan"), sc) and k in cmp_res["runs"]
             and v.get("design0") == cmp_res["runs"][k]["best_design"]}
     ev = ws.evaluator(budget, beta=beta)
     try:
@@ -66,7 +66,8 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
                 continue
             d0 = Design.from_dict(cmp_res["runs"][name]["best_design"])
             try:
-                scan = scan_design(ev, d0, steps=sc.sqp_scan_steps, n_dirs=sc.sqp_scan_dirs, seed=sc.seed)
+                scan = scan_design(ev, d0, steps=sc.sqp_scan_steps, n_dirs=sc.sqp_scan_dirs,
+                                   small=sc.sqp_scan_small, snr=sc.sqp_scan_snr, seed=sc.seed)
                 step = scan.step if sc.sqp_step is None else sc.sqp_step
                 rr = refine_design(ev, d0, step=step, maxiter=sc.sqp_maxiter)
             except BudgetExhausted:
@@ -90,6 +91,15 @@ def run(ws: Workspace, budget: Budget | None = None) -> dict:
     finally:
         ev.close()
     return finish(ws, sys.modules[__name__], _result(ws, runs, beta, beta_source), started)
+
+
+def _scanned_as(scan: dict | None, sc) -> bool:
+    """Whether a stored noise scan ``scan`` (``NoiseScan.to_dict``) was taken with the scale ``sc``'s
+    ladder, directions, ``small`` and ``snr`` (a refinement without one, or with another, is done again)."""
+    if not isinstance(scan, dict):
+        return False
+    return (scan.get("steps") == sorted(sc.sqp_scan_steps) and len(scan.get("f") or ()) == sc.sqp_scan_dirs
+            and scan.get("small") == sc.sqp_scan_small and scan.get("snr") == sc.sqp_scan_snr)
 
 
 def _result(ws: Workspace, runs: dict, beta: float, beta_source: str) -> dict:

@@ -133,9 +133,17 @@ def test_refine_scans_the_noise_at_each_optimum_and_differences_at_its_step(pipe
         ev.close()
     report = (ws.study_dir("refine") / "report.md").read_text()
     assert "Noise scan" in report and "noise floors" in report
-    from tnmjx.optimize import SCAN_STEPS
+    import inspect
+
+    from tnmjx.optimize import SCAN_STEPS, noise_scan
 
     assert SCALES["paper"].sqp_scan_steps == SCAN_STEPS  # the paper scale scans the full ladder
+    # every scale's small and snr are noise_scan's own defaults unless it says otherwise; the scans use them
+    defaults = inspect.signature(noise_scan).parameters
+    assert (SCALES["paper"].sqp_scan_small, SCALES["paper"].sqp_scan_snr) == (defaults["small"].default,
+                                                                              defaults["snr"].default)
+    assert all((r["scan"]["small"], r["scan"]["snr"]) == (sc.sqp_scan_small, sc.sqp_scan_snr)
+               for r in res["runs"].values())
     assert (ws.study_dir("refine") / "noise_scan.png").is_file()
     # the design table, written after the refinement, says what the noise floor means for the optima
     table = read_json(ws.study_dir("table") / "results.json")
@@ -1023,6 +1031,14 @@ def test_reports_without_their_state_are_run_again(pipeline, tmp_path, capsys):
     ref_res = studies.module("refine").run(ws, Budget())
     assert ref_res["complete"]
     assert ref_res["runs"]["gnn"]["design0"] == res["runs"]["gnn"]["best_design"]
+    # ... and one whose noise scan was taken with another threshold than the scale's is scanned again
+    old = read_json(path)
+    kept = old["runs"]["gnn"]
+    old["runs"]["integer"]["scan"] = {**old["runs"]["integer"]["scan"], "snr": 3.0}
+    write_json(path, old)
+    ref_res = studies.module("refine").run(ws, Budget())
+    assert ref_res["complete"] and ref_res["runs"]["integer"]["scan"]["snr"] == ws.scale.sqp_scan_snr
+    assert ref_res["runs"]["gnn"] == kept  # the other refinement, of this scale's scan, is kept as it was
 
 
 def test_store_throughput_counts_the_spells_of_running():
@@ -1155,7 +1171,7 @@ def test_report_only_rewrites_every_finished_study_from_its_results(pipeline, tm
         # the same report, but for the wall-time line: written outside the run, it names the run's wall time
         strip = lambda text: [ln for ln in text.splitlines() if not ln.startswith("Wall time")]  # noqa: E731
         assert strip(report) == strip(before[n]), n
-        assert "Wall time of the run that computed these results" in report, n
+        assert "Wall time of the latest run that worked on these results" in report, n
         for line in report.splitlines():
             if line.startswith("!["):
                 assert (ws.study_dir(n) / line[line.index("](") + 2:-1]).is_file(), (n, line)
@@ -1209,7 +1225,7 @@ def test_a_finished_study_run_again_keeps_the_wall_time_of_the_run_that_did_the_
         res = studies.module(name).run(ws, Budget())  # everything is in the store / the checkpoints
         assert res["complete"] and read_json(path)["wall_s"] == wall_s, name
         report = (ws.study_dir(name) / "report.md").read_text()
-        assert f"Wall time of the run that computed these results: {wall_s / 60:.1f} min." in report, name
+        assert f"Wall time of the latest run that worked on these results: {wall_s / 60:.1f} min " in report, name
         assert "Wall time of this run" not in report, name
     # results that differ from the stored ones (here beta, which a run takes from the store's outcomes)
     # were computed by this run: its own wall time is reported
