@@ -345,7 +345,7 @@ class Report:
             self.para(f"Wall time of this run: {(time.monotonic() - started) / 60:.1f} min.")
         elif wall_s is not None:
             self.para(f"Wall time of the latest run that worked on these results: {wall_s / 60:.1f} min "
-                      "(a study resumed after a stop took its earlier runs' time as well, which is not in it).")
+                      "(a study resumed after a stop took more in all).")
 
     def heading(self, text: str, level: int = 2) -> None:
         self.lines += ["#" * level + " " + text, ""]
