@@ -156,6 +156,11 @@ class Budget:
         """Seconds left (inf without a budget)."""
         return max(0.0, self.deadline - time.monotonic())
 
+    def would_overrun(self, seconds: float) -> bool:
+        """Whether work of ``seconds`` started now would end past the budget (the evaluator asks it
+        before each batch with the time its batches take, so a run ends within its budget)."""
+        return time.monotonic() + seconds > self.deadline
+
     @property
     def elapsed(self) -> float:
         return time.monotonic() - self.start

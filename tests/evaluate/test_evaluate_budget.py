@@ -94,3 +94,68 @@ def test_stop_before_start_asks_the_budget_first(tmp_path):
     assert sim.calls == []
     with Store(tmp_path / "s.db") as st:
         assert len(st) == 0
+
+
+class _Deadline:
+    """A stop that never says stop by itself, and says whether a batch of the time it is asked about would
+    end past its budget (``overrun``); records what it is asked."""
+
+    def __init__(self, overrun: bool):
+        self.overrun, self.asked = overrun, []
+
+    def __call__(self) -> bool:
+        return False
+
+    def would_overrun(self, seconds: float) -> bool:
+        self.asked.append(seconds)
+        return self.overrun
+
+
+def test_a_batch_that_would_end_past_the_budget_is_not_started(tmp_path):
+    """A stop with ``would_overrun`` is asked with the median time of the batches so far before each further
+    batch; the first batch, not timed yet, starts whatever it says."""
+    import numpy as np
+
+    sim = CountingSimulator()
+    stop, times = _Deadline(overrun=True), []
+    with pytest.raises(BudgetExhausted, match="after 2 of 6 missions.*more than the budget has left"):
+        evaluate(_designs(), config=EvaluateConfig(sim=SHORT, max_batch=2), store=tmp_path / "s.db",
+                 simulate_fn=sim, stop=stop, batch_times=times)
+    assert len(sim.calls) == 1 and len(times) == 1 and times[0] > 0
+    assert stop.asked == [times[0]]
+    with Store(tmp_path / "s.db") as st:
+        assert len(st) == 2
+    # a stop that says it would not overrun lets the rest run, asked with the median of the times so far
+    stop = _Deadline(overrun=False)
+    res = evaluate(_designs(), config=EvaluateConfig(sim=SHORT, max_batch=2), store=tmp_path / "s.db",
+                   simulate_fn=sim, stop=stop, batch_times=times)
+    assert len(sim.designs) == 6 and int(res.cached.sum()) == 2 and len(times) == 3
+    assert stop.asked == [float(np.median(times[:2]))]  # asked after the 2nd batch; none after the last
+
+
+def test_an_evaluator_asks_with_the_batch_times_of_all_its_calls(tmp_path):
+    """Once its calls have timed batches, a call whose next batch would overrun starts nothing."""
+    import numpy as np
+
+    designs = _designs()
+    sim = CountingSimulator()
+    stop = _Deadline(overrun=False)
+    with CaptureEvaluator(config=EvaluateConfig(sim=SHORT, max_batch=2), store=tmp_path / "s.db",
+                          simulate_fn=sim, stop=stop) as ev:
+        ev(designs[:4])
+        assert len(ev.batch_times) == 2 and stop.asked == [ev.batch_times[0]]
+        stop.overrun = True
+        with pytest.raises(BudgetExhausted, match="0 of 2 missions.*more than the budget has left"):
+            ev(designs[4:])
+        assert stop.asked[-1] == float(np.median(ev.batch_times)) and len(sim.designs) == 4
+        f, _ = ev(designs[:4])  # stored designs still answer
+        assert len(f) == 4 and len(sim.designs) == 4
+
+
+def test_a_plain_stop_callable_is_not_asked_about_overruns(tmp_path):
+    """A stop without ``would_overrun`` (any callable) keeps its meaning: only its own answer counts."""
+    sim = CountingSimulator()
+    times = [1e9]  # a batch as long as this would overrun any budget, but a plain callable cannot say so
+    res = evaluate(_designs(), config=EvaluateConfig(sim=SHORT, max_batch=2), store=tmp_path / "s.db",
+                   simulate_fn=sim, stop=lambda: False, stop_before_start=True, batch_times=times)
+    assert len(sim.designs) == 6 and res.simulated == 6

@@ -1276,3 +1276,9 @@ def test_compare_stopped_in_its_first_iteration_says_how_much_of_it_is_stored(pi
     assert res["complete"] and "first iteration" not in res["progress"]
     with Store(ws.store_path) as st:
         assert sum(b["size"] for b in st.batches()) == len(st)
+
+
+def test_budget_says_whether_work_would_end_past_it():
+    b = Budget(minutes=1.0)
+    assert not b.would_overrun(1.0) and b.would_overrun(61.0)
+    assert not Budget().would_overrun(1e12)  # no budget: nothing overruns it

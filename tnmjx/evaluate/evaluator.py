@@ -353,6 +353,7 @@ def evaluate(
     backend=None,
     stop: Callable[[], bool] | None = None,
     stop_before_start: bool = False,
+    batch_times: list[float] | None = None,
 ) -> Results:
     """Evaluate B designs in one scenario; see the module doc.
 
@@ -372,6 +373,15 @@ def evaluate(
             wall-clock budget); when it returns True the call raises
             :class:`~tnmjx.errors.BudgetExhausted` with every finished batch
             already in the store.
+        batch_times: wall times (s) of batches committed before this call (this
+            call appends its own), for a ``stop`` that can tell whether a batch
+            started now would end past its budget: one with a method
+            ``would_overrun(seconds) -> bool`` (as the studies' budget) is asked
+            it with the median of these times before each further batch (and,
+            with ``stop_before_start``, before the first), and a batch it says
+            would overrun is not started, so a run ends within its budget
+            rather than up to one batch past it.  Until a batch has been timed
+            only ``stop()`` is asked.
         stop_before_start: ask ``stop`` before the first batch as well, so
             that a budget already spent starts nothing (the call raises
             before simulating).  By default the first batches are started
@@ -399,14 +409,15 @@ def evaluate(
     cache = ShapeModelCache() if cache is None else cache
     st, owned = open_store(store)
     try:
-        return _evaluate(designs, scenario, config, st, simulate_fn, cache, backend, stop, stop_before_start)
+        return _evaluate(designs, scenario, config, st, simulate_fn, cache, backend, stop, stop_before_start,
+                         [] if batch_times is None else batch_times)
     finally:
         if owned:
             st.close()
 
 
 def _evaluate(designs, scenario, config, st: Store, simulate_fn, cache, backend, stop=None,
-              stop_before_start=False) -> Results:
+              stop_before_start=False, batch_times=None) -> Results:
     settings = keys_mod.settings_json(config.sim)
     settings_key = keys_mod.digest(settings)
     scen_text = keys_mod.scenario_json(scenario)
@@ -420,16 +431,35 @@ def _evaluate(designs, scenario, config, st: Store, simulate_fn, cache, backend,
             first[k] = i
     todo = list(first.values())  # input positions of the distinct designs still to simulate
     if todo:
-        if stop_before_start and stop is not None and stop():
-            raise BudgetExhausted(f"budget spent before this call started: 0 of {len(todo)} missions simulated")
+        times = [] if batch_times is None else batch_times
+        if stop_before_start and _spent(stop, times):
+            raise BudgetExhausted(f"budget spent before this call started: 0 of {len(todo)} missions simulated"
+                                  + _overrun_text(stop, times))
         _simulate(todo, designs, texts, keys, scen_text, scenario, config, st, settings, settings_key,
-                  simulate_fn, cache, backend, n_cached=int(cached.sum()), stop=stop)
+                  simulate_fn, cache, backend, n_cached=int(cached.sum()), stop=stop, batch_times=times)
         found.update(st.get(first))
     return _results(keys, found, cached, len(todo), config.objective)
 
 
+def _spent(stop, batch_times: list[float]) -> bool:
+    """Whether ``stop`` says stop, or says a batch started now (taking the median of ``batch_times``) would
+    end past its budget (a ``stop`` with ``would_overrun``; see :func:`evaluate`)."""
+    if stop is None:
+        return False
+    if stop():
+        return True
+    would_overrun = getattr(stop, "would_overrun", None)
+    return bool(batch_times) and callable(would_overrun) and bool(would_overrun(float(np.median(batch_times))))
+
+
+def _overrun_text(stop, batch_times: list[float]) -> str:
+    if stop is None or stop() or not batch_times:
+        return ""
+    return f" (a batch takes about {float(np.median(batch_times)):.0f} s, more than the budget has left)"
+
+
 def _simulate(todo, designs, texts, keys, scen_text, scenario, config, st, settings, settings_key, simulate_fn,
-              cache, backend, n_cached, stop=None):
+              cache, backend, n_cached, stop=None, batch_times=None):
     from tqdm.auto import tqdm
 
     todo_designs = [designs[i] for i in todo]
@@ -450,13 +480,16 @@ def _simulate(todo, designs, texts, keys, scen_text, scenario, config, st, setti
             rows.append({"key": keys[i], **input_columns(designs[i], texts[i], scen_text), **rec, "wall_time": share})
         st.put_batch(rows, settings_key=settings_key, settings=settings, shape=batch.shape.name,
                      n_sub=batch.n_sub, wall_time=res.wall_time, worker=res.worker)
+        times.append(float(res.wall_time))
         done += len(rows)
         bar.update(len(rows))
         bar.set_postfix({"missions/s": f"{done / max(time.perf_counter() - t0, 1e-9):.2f}", "cached": n_cached})
         check_stop()  # a stop (SIGTERM, Ctrl-C) whose raise was lost while waiting for this batch (tnmjx.command)
 
+    times = [] if batch_times is None else batch_times
+
     def spent() -> bool:
-        return stop is not None and stop()
+        return _spent(stop, times)
 
     try:
         if config.distributed or backend is not None:
@@ -477,7 +510,7 @@ def _simulate(todo, designs, texts, keys, scen_text, scenario, config, st, setti
         bar.close()
     if done < len(todo):
         raise BudgetExhausted(f"budget spent after {done} of {len(todo)} missions of this call; "
-                              "the finished ones are stored")
+                              "the finished ones are stored" + _overrun_text(stop, times))
 
 
 # ---------------------------------------------------------------------------
@@ -500,7 +533,10 @@ class CaptureEvaluator:
             ``stop`` says (so every run makes progress); once one has, a call
             made after ``stop`` says stop starts none and raises
             :class:`~tnmjx.errors.BudgetExhausted` (lookups of stored
-            designs still answer).
+            designs still answer).  A ``stop`` with ``would_overrun`` is
+            asked with the median time of the batches of all its calls so
+            far (``batch_times``), so a batch that would end past the budget
+            is not started.
     """
 
     def __init__(self, scenario: Scenario | None = None, config: EvaluateConfig | None = None,
@@ -514,6 +550,7 @@ class CaptureEvaluator:
         self.cache = ShapeModelCache()
         self._backend = None
         self._simulated = False  # some call of this evaluator has started batches
+        self.batch_times: list[float] = []  # wall times of the batches its calls committed, s
         self.last: Results | None = None
 
     def __call__(self, designs: Sequence[Design]) -> tuple[np.ndarray, np.ndarray]:
@@ -525,7 +562,8 @@ class CaptureEvaluator:
         try:
             self.last = evaluate(list(designs), self.scenario, config=self.config, store=self.store,
                                  simulate_fn=self.simulate_fn, cache=self.cache, backend=self._backend,
-                                 stop=self.stop, stop_before_start=self._simulated)
+                                 stop=self.stop, stop_before_start=self._simulated,
+                                 batch_times=self.batch_times)
         except BudgetExhausted:
             self._simulated = True  # raised after a committed batch, or before any once this was set
             raise
