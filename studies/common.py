@@ -444,7 +444,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scale", choices=tuple(SCALES), default="quick",
                         help="smoke (seconds, tests), quick (minutes), paper (the study's sizes, hours)")
     parser.add_argument("--budget-minutes", type=float, default=None,
-                        help="stop cleanly after this much wall time; rerun to resume (default: %(default)s, no limit)")
+                        help="stop cleanly within this much wall time, starting no batch that would end past it "
+                             "(by the median time of its batches so far); rerun to resume (default: %(default)s, "
+                             "no limit)")
     parser.add_argument("--workers", type=workers_arg, default="auto", help=WORKERS_HELP)
     parser.add_argument("--scheduler", default=None, help="a Dask scheduler address to run the missions on")
     parser.add_argument("--results", type=Path, default=RESULTS_DIR, help="root of the reports")
