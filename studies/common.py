@@ -159,7 +159,7 @@ class Budget:
     def would_overrun(self, seconds: float) -> bool:
         """Whether work of ``seconds`` started now would end past the budget (the evaluator asks it
         before each batch with the time its batches take, so a run ends within its budget)."""
-        return time.monotonic() + seconds > self.deadline
+        return seconds > self.remaining
 
     @property
     def elapsed(self) -> float:

@@ -416,8 +416,8 @@ def evaluate(
             st.close()
 
 
-def _evaluate(designs, scenario, config, st: Store, simulate_fn, cache, backend, stop=None,
-              stop_before_start=False, batch_times=None) -> Results:
+def _evaluate(designs, scenario, config, st: Store, simulate_fn, cache, backend, stop,
+              stop_before_start: bool, batch_times: list[float]) -> Results:
     settings = keys_mod.settings_json(config.sim)
     settings_key = keys_mod.digest(settings)
     scen_text = keys_mod.scenario_json(scenario)
@@ -431,12 +431,11 @@ def _evaluate(designs, scenario, config, st: Store, simulate_fn, cache, backend,
             first[k] = i
     todo = list(first.values())  # input positions of the distinct designs still to simulate
     if todo:
-        times = [] if batch_times is None else batch_times
-        if stop_before_start and _spent(stop, times):
+        if stop_before_start and _spent(stop, batch_times):
             raise BudgetExhausted(f"budget spent before this call started: 0 of {len(todo)} missions simulated"
-                                  + _overrun_text(stop, times))
+                                  + _overrun_text(stop, batch_times))
         _simulate(todo, designs, texts, keys, scen_text, scenario, config, st, settings, settings_key,
-                  simulate_fn, cache, backend, n_cached=int(cached.sum()), stop=stop, batch_times=times)
+                  simulate_fn, cache, backend, n_cached=int(cached.sum()), stop=stop, batch_times=batch_times)
         found.update(st.get(first))
     return _results(keys, found, cached, len(todo), config.objective)
 
@@ -459,7 +458,7 @@ def _overrun_text(stop, batch_times: list[float]) -> str:
 
 
 def _simulate(todo, designs, texts, keys, scen_text, scenario, config, st, settings, settings_key, simulate_fn,
-              cache, backend, n_cached, stop=None, batch_times=None):
+              cache, backend, n_cached, stop, batch_times: list[float]):
     from tqdm.auto import tqdm
 
     todo_designs = [designs[i] for i in todo]
@@ -480,16 +479,14 @@ def _simulate(todo, designs, texts, keys, scen_text, scenario, config, st, setti
             rows.append({"key": keys[i], **input_columns(designs[i], texts[i], scen_text), **rec, "wall_time": share})
         st.put_batch(rows, settings_key=settings_key, settings=settings, shape=batch.shape.name,
                      n_sub=batch.n_sub, wall_time=res.wall_time, worker=res.worker)
-        times.append(float(res.wall_time))
+        batch_times.append(float(res.wall_time))
         done += len(rows)
         bar.update(len(rows))
         bar.set_postfix({"missions/s": f"{done / max(time.perf_counter() - t0, 1e-9):.2f}", "cached": n_cached})
         check_stop()  # a stop (SIGTERM, Ctrl-C) whose raise was lost while waiting for this batch (tnmjx.command)
 
-    times = [] if batch_times is None else batch_times
-
     def spent() -> bool:
-        return _spent(stop, times)
+        return _spent(stop, batch_times)
 
     try:
         if config.distributed or backend is not None:
@@ -510,7 +507,7 @@ def _simulate(todo, designs, texts, keys, scen_text, scenario, config, st, setti
         bar.close()
     if done < len(todo):
         raise BudgetExhausted(f"budget spent after {done} of {len(todo)} missions of this call; "
-                              "the finished ones are stored" + _overrun_text(stop, times))
+                              "the finished ones are stored" + _overrun_text(stop, batch_times))
 
 
 # ---------------------------------------------------------------------------
