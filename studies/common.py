@@ -25,6 +25,7 @@ import math
 import os
 import time
 from collections.abc import Callable, Sequence
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -333,12 +334,14 @@ class Report:
         this run of the study.
 
         From ``res``: ``complete`` and ``progress``; ``wall_s``: without ``started``, the wall time of the
-        latest run that worked on the results (if known; a study resumed from the store and checkpoints
-        after a stop took its earlier runs' time as well); ``stopped``: why an incomplete run ended, if not its
-        wall-clock budget (a report written again from the store after a stopped run); ``resume``: how to
-        go on, where not by running the study again.
+        latest run that worked on the results (if known); ``run_log``: the runs recorded on the results
+        (:func:`finish`), whose total is given where there are several (a study resumed from the store and
+        checkpoints after a stop); ``stopped``: why an incomplete run ended, if not its wall-clock budget (a
+        report written again from the store after a stopped run); ``resume``: how to go on, where not by
+        running the study again.
         """
         wall_s = res.get("wall_s")
+        log = [e for e in res.get("run_log") or () if isinstance(e, dict) and "wall_s" in e]
         if res["complete"]:
             self.para(f"**Status: complete** ({res['progress']}).")
         else:
@@ -346,11 +349,16 @@ class Report:
             then = res.get("resume") or (f"run `tnmjx study {self.study} --scale {self.ws.scale.name}` again to "
                                          "resume (nothing finished is simulated twice)")
             self.para(f"**Status: incomplete** -- {res['progress']}. {why}; {then}.")
+        total = ""
+        if len(log) >= 2:
+            since = str(log[0].get("started", "?"))[:16].replace("T", " ")
+            total = (f" The {len(log)} runs recorded on these results since {since} UTC took "
+                     f"{sum(float(e['wall_s']) for e in log) / 60:.1f} min in all.")
         if started is not None:
-            self.para(f"Wall time of this run: {(time.monotonic() - started) / 60:.1f} min.")
+            self.para(f"Wall time of this run: {(time.monotonic() - started) / 60:.1f} min.{total}")
         elif wall_s is not None:
-            self.para(f"Wall time of the latest run that worked on these results: {wall_s / 60:.1f} min "
-                      "(a study resumed after a stop took more in all).")
+            self.para(f"Wall time of the latest run that worked on these results: {wall_s / 60:.1f} min"
+                      + (f".{total}" if total else " (a study resumed after a stop took more in all)."))
 
     def heading(self, text: str, level: int = 2) -> None:
         self.lines += ["#" * level + " " + text, ""]
@@ -612,18 +620,55 @@ def save_figure(fig, path: Path) -> Path:
 
 
 def _same_results(prev: dict | None, res: dict) -> bool:
-    """Whether the stored results ``prev`` (complete) say what ``res`` says, apart from the wall time."""
+    """Whether the stored results ``prev`` (complete) say what ``res`` says, apart from the wall time and
+    the run log."""
     if not isinstance(prev, dict) or not prev.get("complete") or prev.get("stopped"):
         return False
-    strip = lambda d: {k: v for k, v in d.items() if k != "wall_s"}  # noqa: E731
+    strip = lambda d: {k: v for k, v in d.items() if k not in ("wall_s", "run_log")}  # noqa: E731
     return json.loads(json.dumps(jsonable(strip(res)), sort_keys=True)) == strip(prev)
+
+
+#: the UTC start of each run of this process, by its ``time.monotonic()`` start
+_RUN_STARTS: dict[float, str] = {}
+
+
+def run_start(started: float) -> str:
+    """When (UTC, ISO 8601 to the microsecond: two runs never share it) the run whose ``time.monotonic()``
+    start is ``started`` began; the same string for every call of one run."""
+    if started not in _RUN_STARTS:
+        t = time.time() - (time.monotonic() - started)
+        _RUN_STARTS[started] = datetime.fromtimestamp(t, UTC).strftime("%Y-%m-%dT%H:%M:%S.%fZ")
+    return _RUN_STARTS[started]
+
+
+def _run_log(prev: Any, started: float, wall_s: float) -> list[dict]:
+    """The run log of the stored results ``prev`` with this run's entry (its start and wall time so far)
+    replacing its own earlier one or added after the others."""
+    log = [dict(e) for e in (prev.get("run_log") or ()) if isinstance(e, dict)] if isinstance(prev, dict) else []
+    entry = {"started": run_start(started), "wall_s": round(float(wall_s), 1)}
+    if log and log[-1].get("started") == entry["started"]:
+        log[-1] = entry
+    else:
+        log.append(entry)
+    return log
+
+
+def _read_prev(path: Path) -> Any:
+    """The stored results at ``path``, or None where there are none or they do not parse (a run log then
+    starts afresh; the file is written again by this run)."""
+    try:
+        return read_json(path) if path.is_file() else None
+    except (OSError, ValueError):
+        return None
 
 
 def write_unreported(ws: Workspace, study: str, res: dict, started: float) -> Path:
     """Write ``res`` as a study's ``results.json`` between two units of work, marked as not reported: what
     a stop by a signal (or a crash) before the next one leaves for ``--report-only``."""
-    return write_json(ws.study_dir(study) / "results.json",
-                      {**res, "stopped": STOPPED_UNREPORTED, "wall_s": time.monotonic() - started})
+    path = ws.study_dir(study) / "results.json"
+    wall_s = time.monotonic() - started
+    return write_json(path, {**res, "stopped": STOPPED_UNREPORTED, "wall_s": wall_s,
+                             "run_log": _run_log(_read_prev(path), started, wall_s)})
 
 
 def finish(ws: Workspace, study, res: dict, started: float | None) -> dict:
@@ -631,15 +676,23 @@ def finish(ws: Workspace, study, res: dict, started: float | None) -> dict:
 
     A complete study run again (``tnmjx study all`` passes through the finished ones on its way to the
     next) that finds the same results as the stored ones, apart from its wall time, recomputed nothing:
-    the wall time of the run that did the work is kept, in ``results.json`` and the report.
+    the wall time of the run that did the work is kept, in ``results.json`` and the report, and the run
+    is not added to the run log.  Otherwise the run log (``run_log``: each run's UTC start and wall time,
+    so that a study resumed over several runs can say what it took in all) gains this run, or its entry
+    is brought up to date where the run wrote results before (:func:`write_unreported`).  Without
+    ``started`` (a report written again) the stored log is kept.
     """
     path = ws.study_dir(study.NAME) / "results.json"
     if started is not None:
         res["wall_s"] = time.monotonic() - started
-        prev = read_json(path) if path.is_file() else None
+        prev = _read_prev(path)
         if res.get("complete") and _same_results(prev, res):
             res["wall_s"] = prev.get("wall_s")
+            if "run_log" in prev:
+                res["run_log"] = prev["run_log"]
             started = None
+        else:
+            res["run_log"] = _run_log(prev, started, res["wall_s"])
     write_json(path, res)
     study.plot(ws)
     study.report(ws, started)

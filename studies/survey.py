@@ -142,7 +142,7 @@ def refresh(ws: Workspace, res: dict) -> dict:
     finally:
         ev.close()
     if len(new.get("rows", ())) <= len(res.get("rows", ())):  # what the run that wrote res had: keep its story
-        return {**new, **{k: res[k] for k in ("stopped", "wall_s") if k in res}}
+        return {**new, **{k: res[k] for k in ("stopped", "wall_s", "run_log") if k in res}}
     return {**new, "stopped": STOPPED_UNREPORTED}
 
 

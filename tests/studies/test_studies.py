@@ -564,12 +564,14 @@ def test_table_on_an_unfinished_comparison_is_provisional_and_says_so(pipeline, 
     shutil.copytree(_ws(src).study_dir("baseline"), ws.study_dir("baseline"), dirs_exist_ok=True)
     table = studies.module("table")
     cut = studies.module("compare").run(ws, StopAfter(1))  # the integer-coded run's first iteration only
+    n_runs = 1
     assert not cut["complete"] and "gnn" not in cut["runs"], cut["progress"]
     with pytest.raises(DesignError, match="GNN-aided MDPSO"):
         table.run(ws, Budget())
     assert not (ws.results / "table").exists()  # nothing written
     for k in range(2, 30):
         cut = studies.module("compare").run(ws, StopAfter(k))
+        n_runs += 1
         if {"integer", "gnn"} <= set(cut["runs"]) and not cut["complete"]:
             break
     assert {"integer", "gnn"} <= set(cut["runs"]) and not cut["complete"], cut["progress"]
@@ -594,6 +596,13 @@ def test_table_on_an_unfinished_comparison_is_provisional_and_says_so(pipeline, 
     assert link in (ws.study_dir("compare") / "report.md").read_text()
     assert (ws.study_dir("compare") / "../../table/smoke/report.md").is_file()
     assert studies.module("compare").run(ws, Budget())["complete"]
+    # every run of the comparison, stopped or finished, is in its run log, and its report gives the total
+    log = read_json(ws.study_dir("compare") / "results.json")["run_log"]
+    assert len(log) == n_runs + 1 and len({e["started"] for e in log}) == len(log)
+    _report = lambda ws, n: (ws.study_dir(n) / "report.md").read_text()  # noqa: E731
+    since = log[0]["started"][:16].replace("T", " ")
+    assert (f"The {n_runs + 1} runs recorded on these results since {since} UTC took "
+            f"{sum(e['wall_s'] for e in log) / 60:.1f} min in all.") in _report(ws, "compare")
     res = table.run(ws, Budget())
     assert res["complete"] and res["progress"] == "table and renders written"
     assert "has not finished" not in (ws.study_dir("table") / "report.md").read_text()
