@@ -431,30 +431,30 @@ def _evaluate(designs, scenario, config, st: Store, simulate_fn, cache, backend,
             first[k] = i
     todo = list(first.values())  # input positions of the distinct designs still to simulate
     if todo:
-        if stop_before_start and _spent(stop, batch_times):
+        why = _stop_reason(stop, batch_times) if stop_before_start else None
+        if why is not None:
             raise BudgetExhausted(f"budget spent before this call started: 0 of {len(todo)} missions simulated"
-                                  + _overrun_text(stop, batch_times))
+                                  + why)
         _simulate(todo, designs, texts, keys, scen_text, scenario, config, st, settings, settings_key,
                   simulate_fn, cache, backend, n_cached=int(cached.sum()), stop=stop, batch_times=batch_times)
         found.update(st.get(first))
     return _results(keys, found, cached, len(todo), config.objective)
 
 
-def _spent(stop, batch_times: list[float]) -> bool:
-    """Whether ``stop`` says stop, or says a batch started now (taking the median of ``batch_times``) would
-    end past its budget (a ``stop`` with ``would_overrun``; see :func:`evaluate`)."""
+def _stop_reason(stop, batch_times: list[float]) -> str | None:
+    """Why ``stop`` says to start no further batch, asked once: ``""`` where ``stop()`` says stop, a
+    clause naming the batch time where a batch started now (the median of ``batch_times``) would end past
+    its budget (a ``stop`` with ``would_overrun``; see :func:`evaluate`), and None where neither holds."""
     if stop is None:
-        return False
+        return None
     if stop():
-        return True
-    would_overrun = getattr(stop, "would_overrun", None)
-    return bool(batch_times) and callable(would_overrun) and bool(would_overrun(float(np.median(batch_times))))
-
-
-def _overrun_text(stop, batch_times: list[float]) -> str:
-    if stop is None or stop() or not batch_times:
         return ""
-    return f" (a batch takes about {float(np.median(batch_times)):.0f} s, more than the budget has left)"
+    would_overrun = getattr(stop, "would_overrun", None)
+    if batch_times and callable(would_overrun):
+        median = float(np.median(batch_times))
+        if would_overrun(median):
+            return f" (a batch takes about {median:.0f} s, more than the budget has left)"
+    return None
 
 
 def _simulate(todo, designs, texts, keys, scen_text, scenario, config, st, settings, settings_key, simulate_fn,
@@ -468,6 +468,7 @@ def _simulate(todo, designs, texts, keys, scen_text, scenario, config, st, setti
     bar = tqdm(total=len(todo), unit="mission", desc="evaluate", disable=not config.progress, dynamic_ncols=True)
     t0 = time.perf_counter()
     done = 0
+    why = ""  # what the stop said when it ended the call early (_stop_reason)
 
     def commit(res: BatchResult) -> None:
         nonlocal done
@@ -486,7 +487,11 @@ def _simulate(todo, designs, texts, keys, scen_text, scenario, config, st, setti
         check_stop()  # a stop (SIGTERM, Ctrl-C) whose raise was lost while waiting for this batch (tnmjx.command)
 
     def spent() -> bool:
-        return _spent(stop, batch_times)
+        nonlocal why
+        reason = _stop_reason(stop, batch_times)
+        if reason is not None:
+            why = reason
+        return reason is not None
 
     try:
         if config.distributed or backend is not None:
@@ -507,7 +512,7 @@ def _simulate(todo, designs, texts, keys, scen_text, scenario, config, st, setti
         bar.close()
     if done < len(todo):
         raise BudgetExhausted(f"budget spent after {done} of {len(todo)} missions of this call; "
-                              "the finished ones are stored" + _overrun_text(stop, batch_times))
+                              "the finished ones are stored" + why)
 
 
 # ---------------------------------------------------------------------------
